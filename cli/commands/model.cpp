@@ -70,6 +70,8 @@ struct TrainArgs {
   int P = 2;
   int Q = 2;
   std::string hidden = "16";
+  std::optional<std::string>
+      layers;  // --layers: every layer explicitly (parse_layers); excludes the above
   std::string input_layer = "pass";
   std::string output_activation = "identity";
   bool no_bias = false;
@@ -96,6 +98,110 @@ struct TrainArgs {
 };
 
 std::string checkpoint_path(const std::string& out) { return out + ".checkpoint"; }
+
+// The --layers grammar (docs/cli.md, train): layers from input to output, separated by commas,
+//   LAYER  = NEURONS ":" P ":" Q { ":" OPTION }
+//   OPTION = "tanh" | "identity" | "nobias" | "single"
+// Activation: tanh unless given, except the last (output) layer, which is identity unless given
+// (the defaults of --hidden and --output-activation). `nobias`: no bias c_j. `single`: a
+// single-input layer (neuron j sees input j only, so NEURONS must equal the layer's inputs).
+// The last layer must have one neuron per output channel.
+const char* const kLayerGrammar = "NEURONS:P:Q[:tanh|identity][:nobias][:single]";
+
+an::NetworkSpec parse_layers(const std::string& text, const std::vector<std::string>& inputs,
+                             const std::vector<std::string>& outputs) {
+  std::vector<std::string> items;
+  std::string item;
+  for (char c : text + ",") {
+    if (c == ',') {
+      items.push_back(item);
+      item.clear();
+    } else if (c != ' ') {
+      item.push_back(c);
+    }
+  }
+  if (items.size() == 1 && items[0].empty()) {
+    throw Error(std::string("--layers needs at least one layer, ") + kLayerGrammar);
+  }
+  an::NetworkSpec spec;
+  spec.inputs = static_cast<int>(inputs.size());
+  for (std::size_t l = 0; l < items.size(); ++l) {
+    const std::string where = "--layers: layer " + std::to_string(l) + " ('" + items[l] + "'): ";
+    std::vector<std::string> fields;
+    std::string field;
+    for (char c : items[l] + ":") {
+      if (c == ':') {
+        fields.push_back(field);
+        field.clear();
+      } else {
+        field.push_back(c);
+      }
+    }
+    if (items[l].empty() || fields.size() < 3) {
+      throw Error(where + "expected " + kLayerGrammar + ", e.g. 16:2:2:tanh");
+    }
+    auto count = [&](std::size_t i, const char* name, std::int64_t min) {
+      auto v = parse_int(fields[i]);
+      if (!v || *v < min || *v > 100000) {
+        throw Error(where + name + " must be an integer >= " + std::to_string(min) + " (got '" +
+                    fields[i] + "')");
+      }
+      return static_cast<int>(*v);
+    };
+    an::LayerSpec layer;
+    layer.neurons = count(0, "NEURONS", 1);
+    layer.P = count(1, "P", 0);
+    layer.Q = count(2, "Q", 0);
+    const bool last = l + 1 == items.size();
+    layer.activation = last ? an::Activation::Identity : an::Activation::Tanh;
+    bool activation_given = false;
+    for (std::size_t i = 3; i < fields.size(); ++i) {
+      const std::string& option = fields[i];
+      if (option == "tanh" || option == "identity") {
+        if (activation_given) throw Error(where + "more than one activation");
+        activation_given = true;
+        layer.activation = an::parse_activation(option);
+      } else if (option == "nobias" && layer.bias) {
+        layer.bias = false;
+      } else if (option == "single" && !layer.single_input) {
+        layer.single_input = true;
+      } else if (option == "nobias" || option == "single") {
+        throw Error(where + "'" + option + "' given twice");
+      } else {
+        throw Error(where + "unknown option '" + option +
+                    "' (expected tanh, identity, nobias or single)");
+      }
+    }
+    spec.layers.push_back(layer);
+  }
+  const int n_out = spec.outputs();
+  if (n_out != static_cast<int>(outputs.size())) {
+    std::string names;
+    for (const auto& n : outputs) names += (names.empty() ? "" : ",") + n;
+    throw Error("--layers: the last layer (the output layer) has " + std::to_string(n_out) +
+                " neuron(s) but there are " + std::to_string(outputs.size()) +
+                " output channel(s) (" + names + "): it needs one neuron per output");
+  }
+  try {
+    spec.Validate();
+  } catch (const Error& e) {
+    throw Error(std::string("--layers: ") + e.what());
+  }
+  return spec;
+}
+
+// The --layers text that rebuilds `spec` (every field explicit), e.g. "8:2:2:identity,1:0:0:..".
+std::string layers_text(const an::NetworkSpec& spec) {
+  std::string text;
+  for (const auto& l : spec.layers) {
+    if (!text.empty()) text += ',';
+    text += std::to_string(l.neurons) + ':' + std::to_string(l.P) + ':' + std::to_string(l.Q) +
+            ':' + std::string(an::to_string(l.activation));
+    if (!l.bias) text += ":nobias";
+    if (l.single_input) text += ":single";
+  }
+  return text;
+}
 
 nlohmann::json summary_json(const an::TrainSummary& s) {
   auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
@@ -167,22 +273,26 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   options.Validate();
 
   if (!resuming) {
-    an::ArchitectureOptions arch;
-    arch.inputs = static_cast<int>(settings.inputs.size());
-    arch.outputs = static_cast<int>(settings.outputs.size());
-    arch.input_layer = an::parse_input_layer(a.input_layer);
-    arch.hidden.clear();
-    for (const auto& h : split_list(a.hidden)) {
-      auto n = parse_int(h);
-      if (!n || *n < 1)
-        throw Error("--hidden takes sizes like 16 or 16,8 (got '" + a.hidden + "')");
-      arch.hidden.push_back(static_cast<int>(*n));
+    if (a.layers) {
+      model.spec = parse_layers(*a.layers, settings.inputs, settings.outputs);
+    } else {
+      an::ArchitectureOptions arch;
+      arch.inputs = static_cast<int>(settings.inputs.size());
+      arch.outputs = static_cast<int>(settings.outputs.size());
+      arch.input_layer = an::parse_input_layer(a.input_layer);
+      arch.hidden.clear();
+      for (const auto& h : split_list(a.hidden)) {
+        auto n = parse_int(h);
+        if (!n || *n < 1)
+          throw Error("--hidden takes sizes like 16 or 16,8 (got '" + a.hidden + "')");
+        arch.hidden.push_back(static_cast<int>(*n));
+      }
+      arch.P = a.P;
+      arch.Q = a.Q;
+      arch.output_activation = an::parse_activation(a.output_activation);
+      arch.bias = !a.no_bias;
+      model.spec = an::make_network_spec(arch);
     }
-    arch.P = a.P;
-    arch.Q = a.Q;
-    arch.output_activation = an::parse_activation(a.output_activation);
-    arch.bias = !a.no_bias;
-    model.spec = an::make_network_spec(arch);
     model.normalization = an::Normalization::Fit(data.inputs, data.outputs, data.input_channels,
                                                  data.output_channels);
     // Baselines are fitted now, on the same training data in physical units, and travel with
@@ -200,10 +310,11 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   an::DynamicNetwork network(model.spec);
   if (resuming) network.set_parameters(model.parameters);
   auto sequences = normalized_sequences(data, model.normalization);
-  ctx.log("training " + std::to_string(network.parameter_count()) + " parameters on " +
-          std::to_string(data.samples()) + " samples (" + std::to_string(data.segments()) +
-          " segment(s)), " + std::to_string(options.epochs) + " epochs max, " +
-          std::string(an::to_string(options.optimizer)) + ", seed " + std::to_string(options.seed));
+  ctx.log("training " + std::to_string(network.parameter_count()) + " parameters (layers " +
+          layers_text(model.spec) + ") on " + std::to_string(data.samples()) + " samples (" +
+          std::to_string(data.segments()) + " segment(s)), " + std::to_string(options.epochs) +
+          " epochs max, " + std::string(an::to_string(options.optimizer)) + ", seed " +
+          std::to_string(options.seed));
 
   if (a.trainer == "online") {
     if (resuming) throw Error("--resume applies to the batch trainer only");
@@ -577,6 +688,7 @@ nlohmann::json model_json(const ModelFile& model, bool with_coefficients) {
           {"parameters", net.parameter_count()},
           {"max_pole", net.max_pole_modulus()},
           {"layers", layers},
+          {"layers_spec", layers_text(net.spec())},
           {"normalization", norm},
           {"dataset", model.info.value("dataset", nlohmann::json())},
           {"missions", model.info.value("missions", nlohmann::json())},
@@ -604,12 +716,15 @@ void show_model(const std::string& path, bool json) {
   for (const auto& n : settings.outputs) std::cout << n << ' ';
   std::cout << "\n  rate " << format_double(settings.rate_hz) << " Hz, max gap "
             << format_double(settings.max_gap_s) << " s\n  " << j["parameters"].get<long long>()
-            << " parameters, max |pole| " << format_fixed(j["max_pole"].get<double>(), 4) << '\n';
+            << " parameters, max |pole| " << format_fixed(j["max_pole"].get<double>(), 4)
+            << "\n  layers (train --layers): " << j["layers_spec"].get<std::string>() << '\n';
   int index = 0;
   for (const auto& layer : j["layers"]) {
     std::cout << "  layer " << index++ << ": " << layer["neurons"].get<int>()
               << " neurons, P=" << layer["P"].get<int>() << " Q=" << layer["Q"].get<int>() << ", "
-              << layer["activation"].get<std::string>() << '\n';
+              << layer["activation"].get<std::string>()
+              << (layer["bias"].get<bool>() ? "" : ", no bias")
+              << (layer["single_input"].get<bool>() ? ", single-input" : "") << '\n';
     int n = 0;
     for (const auto& neuron : layer["neuron"]) {
       std::cout << "    neuron " << n++ << ": g=" << format_fixed(neuron["g"].get<double>(), 4)
@@ -653,6 +768,15 @@ void register_model_commands(CLI::App& app, Context& ctx) {
   train->add_option("--Q", t.Q, "Feed-forward (numerator) order of every neuron's IIR filter");
   train->add_option("--hidden", t.hidden, "Hidden layer sizes, e.g. 16 or 16,8");
   train
+      ->add_option("--layers", t.layers,
+                   "Every layer explicitly, input to output: comma-separated "
+                   "NEURONS:P:Q[:tanh|identity][:nobias][:single] (tanh by default, the last "
+                   "layer identity; single: one single-input neuron per input; the last layer "
+                   "has one neuron per output), e.g. a Wiener-Hammerstein stack "
+                   "8:2:2:identity,16:0:0:tanh,8:2:2:identity,1:0:0:identity. Replaces --hidden, "
+                   "--P, --Q, --input-layer, --output-activation and --no-bias")
+      ->type_name("SPEC");
+  train
       ->add_option("--input-layer", t.input_layer,
                    "dynamic: one single-input dynamic neuron per input (the paper); pass: none")
       ->check(CLI::IsMember({"dynamic", "pass"}));
@@ -693,7 +817,19 @@ void register_model_commands(CLI::App& app, Context& ctx) {
       ->check(CLI::IsMember({"binary", "text", "xml"}));
   train->add_option("--checkpoint-every", t.checkpoint_every_s, "Seconds between checkpoints");
   train->add_flag("--json", t.json, "Print the training summary as JSON");
-  train->callback([&ctx] { run_train(ctx, t); });
+  train->callback([&ctx, train] {
+    if (t.layers) {
+      for (const char* name :
+           {"--hidden", "--P", "--Q", "--input-layer", "--output-activation", "--no-bias"}) {
+        if (train->count(name) > 0) {
+          throw CLI::ValidationError(std::string("--layers gives every layer explicitly and "
+                                                 "cannot be combined with ") +
+                                     name);
+        }
+      }
+    }
+    run_train(ctx, t);
+  });
 
   // eval
   static EvalArgs e;
