@@ -9,9 +9,11 @@
 #   bench/tartan.sh OUT_DIR
 #
 # Uses the `anemone` named by $ANEMONE (default: build/cli/anemone in the repository) and the
-# data in ../shared/data (relative to the repository root; $ANEMONE_DATA_DIR overrides). Writes
+# data in ../shared/data (relative to the repository root; $ANEMONE_DATA_DIR overrides).
+# $TRAIN_ARGS (default: empty, i.e. the defaults) is appended to both `train` commands, for
+# comparisons against the defaults (e.g. TRAIN_ARGS="--optimizer lbfgs"). Writes
 # OUT_DIR/tartan.db, the models, one eval text report per case (eval_*.txt) and the table
-# OUT_DIR/table.txt, which it also prints.
+# OUT_DIR/table.txt, which it also prints, with the same numbers as Markdown in OUT_DIR/table.md.
 set -euo pipefail
 
 if [[ $# -ne 1 ]]; then
@@ -55,7 +57,7 @@ for kind in position rate; do
   model="$out/$kind.model"
   "$anemone" --db "$db" -q train --mission tartan_train --rate "$rate" \
     --inputs tau_x,tau_z,tau_N --outputs "$outputs" --horizon 5 --out "$model" \
-    >"$out/train_$kind.txt"
+    ${TRAIN_ARGS:-} >"$out/train_$kind.txt"
   for mode in "${modes[@]}"; do
     for horizon in 2 5 inf; do
       report="$out/eval_${kind}_${mode}_$horizon.txt"
@@ -72,4 +74,46 @@ for kind in position rate; do
   done
 done
 cat "$table"
+# The issue's target in one line per channel: the network at 5 s against hold and ARX. A
+# non-finite network RMSE (a diverged online run prints nan) never counts as a win.
+echo "5 s horizon, network against hold and ARX (RMSE):"
+awk '$3 == 5 && $1 == "position" {
+  key = $2 " " $5; v[$4 " " key] = $6; if ($4 == "network") order[++n] = key
+} END {
+  for (i = 1; i <= n; ++i) {
+    split(order[i], p, " "); k = order[i]
+    net = v["network " k]; hold = v["hold simulation " p[2]]; arx = v["arx simulation " p[2]]
+    wins = net ~ /^[0-9.]+$/ && net + 0 < hold + 0 && net + 0 < arx + 0
+    printf "  %-10s %-8s network %s  hold %s  arx %s  -> %s\n", p[1], p[2], net, hold, arx,
+      wins ? "beats both" : "does not beat both"
+  }
+}' "$table"
+# The same numbers as the Markdown table of bench/RESULTS.md (RMSE / fit %, bold where the
+# network beats both hold and ARX), in OUT_DIR/table.md.
+awk '
+  NR > 1 { key = $2 " " $3 " " $4 " " $5; rmse[key] = $6; fit[key] = $8; unit[$5] = $7 }
+  function cell(key, bold,   s) {
+    if (!(key in rmse)) return "-"
+    s = rmse[key] " / " fit[key] " %"
+    return bold ? "**" s "**" : s
+  }
+  function net(mode, h, c,   key, x) {
+    key = mode " " h " network " c
+    x = rmse[key]
+    return cell(key, x ~ /^[0-9.]+$/ && x + 0 < rmse["simulation " h " hold " c] + 0 &&
+                     x + 0 < rmse["simulation " h " arx " c] + 0)
+  }
+  END {
+    print "| outputs | horizon | network (sim.) | network (prediction) | hold | training mean | ARX |"
+    print "|---|---:|---:|---:|---:|---:|---:|"
+    split("depth heading depth_rate heading_rate", channels, " ")
+    split("2 5 inf", horizons, " ")
+    for (i = 1; i <= 4; ++i) for (j = 1; j <= 3; ++j) {
+      c = channels[i]; h = horizons[j]
+      printf "| %s (%s) | %s | %s | %s | %s | %s | %s |\n", c, unit[c], h == "inf" ? "inf" : h " s",
+        net("simulation", h, c), net("prediction", h, c), cell("simulation " h " hold " c, 0),
+        cell("simulation " h " training_mean " c, 0), cell("simulation " h " arx " c, 0)
+    }
+  }' "$table" >"$out/table.md"
+echo "Markdown table: $out/table.md"
 echo "total $((SECONDS - start)) s"
