@@ -37,11 +37,12 @@ mkdir -p "$out"
 db="$out/ct.db"
 rm -f "$db" "$db-wal" "$db-shm"
 
-# Chosen settings (two layers of 16 dynamic neurons, P = Q = 2, no input layer; windows of 400
-# samples with a 50-sample warm-up, one window per Adam step; early stopping on the last 20 % of
-# the estimation sequence).
+# Chosen settings (bench/RESULTS.md: 10-seed CV on two estimation-only folds): four layers of
+# 16 tanh dynamic neurons and a linear output neuron, P = Q = 2 everywhere, no input layer (the
+# same network as --hidden 16,16,16,16 --P 2 --Q 2); windows of 400 samples with a 50-sample
+# warm-up, one window per Adam step; early stopping on the last 20 % of the estimation sequence.
 settings=(--inputs u --outputs y --rate 0.25
-  --hidden 16,16 --input-layer pass --P 2 --Q 2 --output-activation identity
+  --layers 16:2:2:tanh,16:2:2:tanh,16:2:2:tanh,16:2:2:tanh,1:2:2:identity
   --optimizer adam --lr 0.005 --epochs 3000 --patience 500
   --window 400 --train-warmup 50 --batch-windows 1 --val-fraction 0.2 --clip 10)
 seeds=(1 2 3)
