@@ -5,9 +5,15 @@ anemone_library(analysis
   PUBLIC anemone::logger Eigen3::Eigen
   PRIVATE Boost::serialization nlohmann_json::nlohmann_json Threads::Threads)
 if(TARGET anemone_analysis)
-  # The AVX-512 tanh kernel is the only file built for AVX-512; it runs only where the CPU has it.
-  set_source_files_properties("${CMAKE_CURRENT_SOURCE_DIR}/src/simd/tanh_avx512.cpp"
-                              PROPERTIES COMPILE_OPTIONS "-mavx512f")
+  # The AVX-512 build of the layer kernels is the only file built for AVX-512; it runs only where
+  # the CPU has it (src/simd/layer_kernels.hpp).
+  set_source_files_properties("${CMAKE_CURRENT_SOURCE_DIR}/src/simd/layer_kernels_avx512.cpp"
+                              PROPERTIES COMPILE_OPTIONS "-mavx512f;-mfma;-mprefer-vector-width=512")
+  # The generic build lowers the kernels' 64-byte vectors to SSE2. They never cross a call
+  # boundary (all kernel functions but the entry points are internal and inlined), so GCC's note
+  # that passing them would change the ABI does not apply.
+  set_source_files_properties("${CMAKE_CURRENT_SOURCE_DIR}/src/simd/layer_kernels_generic.cpp"
+                              PROPERTIES COMPILE_OPTIONS "-Wno-psabi")
   find_library(ANEMONE_SLEEF sleef REQUIRED)
   target_link_libraries(anemone_analysis PRIVATE ${ANEMONE_SLEEF})
 endif()

@@ -1,11 +1,13 @@
 #include "anemone/analysis/network.hpp"
 
-#include "simd/tanh.hpp"
-
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstdlib>
+#include <new>
+
+#include "simd/layer_kernels.hpp"
 
 #include "anemone/analysis/random.hpp"
 #include "anemone/schema/error.hpp"
@@ -164,6 +166,7 @@ DynamicNetwork::DynamicNetwork(NetworkSpec spec) : spec_(std::move(spec)) {
     L.B.col(0).setOnes();
     L.theta = Matrix::Zero(n, s.P);
     L.A = Matrix::Zero(n, s.P);
+    L.A_jacobian = Matrix::Zero(n, s.P * s.P);
     L.g = Vector::Ones(n);
     Offsets o;
     o.W = offset;
@@ -182,6 +185,7 @@ DynamicNetwork::DynamicNetwork(NetworkSpec spec) : spec_(std::move(spec)) {
     m = s.neurons;
   }
   parameter_count_ = offset;
+  update_denominators();
 }
 
 Vector DynamicNetwork::parameters() const {
@@ -214,13 +218,24 @@ void DynamicNetwork::set_parameters(const ConstVectorRef& v) {
   update_denominators();
 }
 
+namespace {
+
+// A and da/dtheta of neuron j from its theta.
+void derive_denominator(Layer& L, Index j) {
+  const Index P = L.spec.P;
+  Vector a(P);
+  Matrix jac;
+  theta_to_a(L.theta.row(j).transpose(), a, &jac);
+  L.A.row(j) = a.transpose();
+  L.A_jacobian.row(j) = jac.reshaped().transpose();
+}
+
+}  // namespace
+
 void DynamicNetwork::update_denominators() {
   for (Layer& L : layers_) {
-    Vector a(L.spec.P);
-    for (Index j = 0; j < L.theta.rows(); ++j) {
-      theta_to_a(L.theta.row(j).transpose(), a);
-      L.A.row(j) = a.transpose();
-    }
+    L.A_jacobian.resize(L.spec.neurons, L.spec.P * L.spec.P);
+    for (Index j = 0; j < L.theta.rows(); ++j) derive_denominator(L, j);
   }
 }
 
@@ -261,6 +276,7 @@ void DynamicNetwork::set_raw_a(int layer, const ConstMatrixRef& a) {
                   " (outside the stable parametrization)");
     L.theta.row(j) = theta.transpose();
   }
+  for (Index j = 0; j < a.rows(); ++j) derive_denominator(L, j);
   // Keep a exactly as given rather than re-deriving it from theta: the round trip changes a by
   // rounding (~1e-16), which the dynamics of a pole near the unit circle amplify to ~1e-12 over a
   // few hundred steps (measured on the shared test vectors).
@@ -306,51 +322,87 @@ NetworkState DynamicNetwork::zero_state() const {
   return state;
 }
 
-// Runs every layer over the whole sequence in workspace.input (n_u x T), layer by layer: a
-// layer's input sequence is complete before it runs because there are no recurrent or skipping
-// connections between layers (paper section III.B). Per layer: phi = W X (one matrix product for
-// all time steps), the IIR recursion per time step vectorized across neurons, then F.
+// ---------------------------------------------------------------------------------------------
+// Buffers and packing for the layer kernels (analysis/src/simd/layer_kernels.hpp).
+
+double* Workspace::Buffer::reserve(std::size_t n) {
+  if (n > capacity_) {
+    // Whole cache lines, so that a kernel's 8-wide loads of the last block stay inside.
+    const std::size_t bytes = (n * sizeof(double) + 63) / 64 * 64;
+    auto* p = static_cast<double*>(std::aligned_alloc(64, bytes));
+    if (!p) throw std::bad_alloc();
+    data_.reset(p);
+    capacity_ = bytes / sizeof(double);
+  }
+  return data_.get();
+}
+
+void Workspace::Buffer::Free::operator()(double* p) const noexcept { std::free(p); }
+
+namespace {
+
+using simd::padded;
+
+// Copies the parameters of L into ws's packed arrays (zero padding) and describes them.
+simd::LayerParams pack(const Layer& L, int in_stride, Workspace::Layer& S) {
+  simd::LayerParams p;
+  p.n = L.spec.neurons;
+  p.stride = padded(p.n);
+  p.m = L.inputs;
+  p.in_stride = in_stride;
+  p.P = L.spec.P;
+  p.Q = L.spec.Q;
+  p.single_input = L.spec.single_input;
+  p.tanh = L.spec.activation == Activation::Tanh;
+  const Index n = p.n, s = p.stride;
+  auto column = [&](Workspace::Buffer& buffer, Index cols, auto&& value) {
+    double* d = buffer.reserve(static_cast<std::size_t>(std::max<Index>(cols, 1) * s));
+    for (Index c = 0; c < cols; ++c)
+      for (Index j = 0; j < s; ++j) d[c * s + j] = j < n ? value(j, c) : 0.0;
+    return d;
+  };
+  p.W = column(S.W, L.W.cols(), [&](Index j, Index c) { return L.W(j, c); });
+  if (!p.single_input) {
+    double* wt = S.WT.reserve(static_cast<std::size_t>(n * in_stride));
+    for (Index j = 0; j < n; ++j)
+      for (Index i = 0; i < in_stride; ++i) wt[j * in_stride + i] = i < p.m ? L.W(j, i) : 0.0;
+    p.WT = wt;
+  }
+  p.c = column(S.c, 1, [&](Index j, Index) { return L.c[j]; });
+  p.B = column(S.B, p.Q + 1, [&](Index j, Index c) { return L.B(j, c); });
+  p.A = column(S.A, p.P, [&](Index j, Index c) { return L.A(j, c); });
+  p.g = column(S.g, 1, [&](Index j, Index) { return L.g[j]; });
+  return p;
+}
+
+}  // namespace
+
+// Runs every layer over the whole sequence in workspace.input, layer by layer: a layer's input
+// sequence is complete before it runs because there are no recurrent or skipping connections
+// between layers (paper section III.B). The kernels run eqs. (1)-(3) for 8 neurons at a time
+// through all time steps.
 void DynamicNetwork::forward(Workspace& ws, Index T, const NetworkState* initial) const {
   ws.layers.resize(layers_.size());
-  const Matrix* X = &ws.input;
+  const double* X = ws.input.data();
+  int in_stride = padded(spec_.inputs);
   for (std::size_t l = 0; l < layers_.size(); ++l) {
     const Layer& L = layers_[l];
     Workspace::Layer& S = ws.layers[l];
-    const Index n = L.spec.neurons, P = L.spec.P, Q = L.spec.Q;
-    S.phi.resize(n, Q + T);
-    S.gamma.resize(n, P + T);
-    if (initial) {
-      assert(initial->layers.size() == layers_.size());
-      S.phi.leftCols(Q) = initial->layers[l].phi;
-      S.gamma.leftCols(P) = initial->layers[l].gamma;
-    } else {
-      S.phi.leftCols(Q).setZero();
-      S.gamma.leftCols(P).setZero();
-    }
-    // eq. (1)
-    if (L.spec.single_input) {
-      S.phi.rightCols(T).noalias() = L.W.col(0).asDiagonal() * (*X);
-    } else {
-      S.phi.rightCols(T).noalias() = L.W * (*X);
-    }
-    if (L.spec.bias) S.phi.rightCols(T).colwise() += L.c;
-    // eq. (2): gamma(k) = sum_q b_q phi(k-q) - sum_p a_p gamma(k-p); buffer column Q+k is phi(k),
-    // P+k is gamma(k).
-    for (Index k = 0; k < T; ++k) {
-      auto out = S.gamma.col(P + k);
-      out = L.B.col(0).cwiseProduct(S.phi.col(Q + k));
-      for (Index q = 1; q <= Q; ++q) out += L.B.col(q).cwiseProduct(S.phi.col(Q + k - q));
-      for (Index p = 1; p <= P; ++p) out -= L.A.col(p - 1).cwiseProduct(S.gamma.col(P + k - p));
-    }
-    // eq. (3)
-    S.y.resize(n, T);
-    if (L.spec.activation == Activation::Tanh) {
-      S.y = (S.gamma.rightCols(T).array().colwise() * L.g.array()).matrix();
-      simd::tanh_inplace(S.y.data(), S.y.size());  // vectorized: tanh is most of the time
-    } else {
-      S.y = (S.gamma.rightCols(T).array().colwise() * L.g.array()).matrix();
-    }
-    X = &S.y;
+    const simd::LayerParams p = pack(L, in_stride, S);
+    const Index n = p.n, s = p.stride, P = p.P, Q = p.Q;
+    double* phi = S.phi.reserve(static_cast<std::size_t>(s * (Q + T)));
+    double* gamma = S.gamma.reserve(static_cast<std::size_t>(s * (P + T)));
+    double* y = S.y.reserve(static_cast<std::size_t>(s * T));
+    if (initial) assert(initial->layers.size() == layers_.size());
+    for (Index q = 0; q < Q; ++q)
+      for (Index j = 0; j < s; ++j)
+        phi[q * s + j] = initial && j < n ? initial->layers[l].phi(j, q) : 0.0;
+    for (Index q = 0; q < P; ++q)
+      for (Index j = 0; j < s; ++j)
+        gamma[q * s + j] = initial && j < n ? initial->layers[l].gamma(j, q) : 0.0;
+    simd::forward(p, T, {X, phi, gamma, y});
+    X = y;
+    in_stride = p.stride;
   }
 }
 
@@ -361,14 +413,41 @@ Matrix DynamicNetwork::simulate(const ConstMatrixRef& inputs, NetworkState* stat
 
 namespace {
 
+// The inputs (T x n_u) into the padded input buffer (n_u rounded up to 8 rows per time step).
+void load_inputs(const ConstMatrixRef& inputs, Workspace& ws) {
+  const Index T = inputs.rows(), nu = inputs.cols(), s = padded(static_cast<int>(nu));
+  double* X = ws.input.reserve(static_cast<std::size_t>(std::max<Index>(s * T, 1)));
+  for (Index i = 0; i < nu; ++i) {
+    const double* column = inputs.col(i).data();  // inner stride 1 (ConstMatrixRef)
+    for (Index k = 0; k < T; ++k) X[k * s + i] = column[k];
+  }
+  for (Index k = 0; k < T; ++k)
+    for (Index i = nu; i < s; ++i) X[k * s + i] = 0.0;
+}
+
+// The network's outputs (the last layer's y) as T x n_y.
+void read_outputs(const Workspace& ws, const Layer& last, Index T, MatrixRef out) {
+  const Index n = last.spec.neurons, s = padded(static_cast<int>(n));
+  const double* y = ws.layers.back().y.data();
+  for (Index k = 0; k < T; ++k)
+    for (Index j = 0; j < n; ++j) out(k, j) = y[k * s + j];
+}
+
 void save_state(const std::vector<Layer>& layers, const Workspace& ws, Index T,
                 NetworkState& state) {
   state.layers.resize(layers.size());
   for (std::size_t l = 0; l < layers.size(); ++l) {
-    const Index P = layers[l].spec.P, Q = layers[l].spec.Q;
+    const Index n = layers[l].spec.neurons, P = layers[l].spec.P, Q = layers[l].spec.Q;
+    const Index s = padded(static_cast<int>(n));
     // The last Q (P) buffer columns are the newest history, whether or not T >= Q (P).
-    state.layers[l].phi = ws.layers[l].phi.middleCols(T, Q);
-    state.layers[l].gamma = ws.layers[l].gamma.middleCols(T, P);
+    const double* phi = ws.layers[l].phi.data();
+    const double* gamma = ws.layers[l].gamma.data();
+    state.layers[l].phi.resize(n, Q);
+    state.layers[l].gamma.resize(n, P);
+    for (Index q = 0; q < Q; ++q)
+      for (Index j = 0; j < n; ++j) state.layers[l].phi(j, q) = phi[(T + q) * s + j];
+    for (Index q = 0; q < P; ++q)
+      for (Index j = 0; j < n; ++j) state.layers[l].gamma(j, q) = gamma[(T + q) * s + j];
   }
 }
 
@@ -379,27 +458,25 @@ Matrix DynamicNetwork::simulate(const ConstMatrixRef& inputs, Workspace& ws,
   assert(inputs.cols() == spec_.inputs);
   const Index T = inputs.rows();
   // Long runs go in blocks with the state carried between them, so that a layer's buffers stay
-  // in cache (a 32-neuron layer over 100,000 samples is 25 MB per buffer, and running it whole
-  // was measured 3x slower than in blocks). The result equals one pass up to the rounding of
-  // the blocks' matrix products.
+  // in cache (a 32-neuron layer over 100,000 samples is 25 MB per buffer). Every sum of the
+  // kernels runs within one time step, so the blocks give exactly the single-pass result.
   constexpr Index kBlock = 2048;
-  if (T > kBlock) {
-    NetworkState local = state ? *state : zero_state();
-    Matrix out(T, outputs());
-    for (Index k0 = 0; k0 < T; k0 += kBlock) {
-      const Index n = std::min(kBlock, T - k0);
-      ws.input = inputs.middleRows(k0, n).transpose();
-      forward(ws, n, &local);
-      save_state(layers_, ws, n, local);
-      out.middleRows(k0, n) = ws.layers.back().y.transpose();
-    }
-    if (state) *state = std::move(local);
-    return out;
+  Matrix out(T, outputs());
+  NetworkState local;
+  NetworkState* carried = state;
+  if (T > kBlock && !carried) {
+    local = zero_state();
+    carried = &local;
   }
-  ws.input = inputs.transpose();
-  forward(ws, T, state);
-  if (state) save_state(layers_, ws, T, *state);
-  return ws.layers.back().y.transpose();
+  for (Index k0 = 0; k0 < T || k0 == 0; k0 += kBlock) {
+    const Index n = std::min(kBlock, T - k0);
+    load_inputs(inputs.middleRows(k0, n), ws);
+    forward(ws, n, carried);
+    if (carried) save_state(layers_, ws, n, *carried);
+    read_outputs(ws, layers_.back(), n, out.middleRows(k0, n));
+    if (n <= 0) break;
+  }
+  return out;
 }
 
 double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
@@ -410,33 +487,42 @@ double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
   assert(inputs.cols() == spec_.inputs);
   assert(targets.cols() == outputs() && targets.rows() == inputs.rows());
   const Index T = inputs.rows();
-  ws.input = inputs.transpose();
+  load_inputs(inputs, ws);
   forward(ws, T, initial);
-  Workspace::Layer& out = ws.layers.back();
-  if (run_outputs) *run_outputs = out.y.transpose();
+  if (run_outputs) {
+    run_outputs->resize(T, outputs());
+    read_outputs(ws, layers_.back(), T, *run_outputs);
+  }
 
-  // Residual r = y - y_d; the loss adjoint ybar = dJ/dy.
-  const Index ny = out.y.rows();
+  // Residual r = y - y_d; the loss adjoint ybar = dJ/dy. Anchored: within the window from k0
+  // the compared output is y(k) - y(k0) + y_d(k0), so the residual is r(k) - r(k0).
+  const Index ny = outputs(), sy = padded(static_cast<int>(ny));
+  const double* y = ws.layers.back().y.data();
   const bool need_gradient = gradient != nullptr;
-  if (need_gradient) out.ybar.setZero(ny, T);
+  double* ybar = nullptr;
+  if (need_gradient) {
+    ybar = ws.layers.back().ybar.reserve(static_cast<std::size_t>(sy * T));
+    std::fill(ybar, ybar + sy * T, 0.0);
+  }
   double J = 0.0;
   Index count = 0;
   const Index H = loss.horizon > 0 ? loss.horizon : T;
   const bool anchored = loss.horizon > 0;
-  Vector r(ny), r0(ny);
   for (Index k0 = 0; k0 < T; k0 += H) {
     const Index k1 = std::min(T, k0 + H);
-    r0 = out.y.col(k0) - targets.row(k0).transpose();
     for (Index k = std::max(k0, loss.warmup); k < k1; ++k) {
-      // Anchored: (y(k) - y(k0) + y_d(k0)) - y_d(k) = r(k) - r(k0).
-      r = out.y.col(k) - targets.row(k).transpose();
-      if (anchored) r -= r0;
-      J += 0.5 * r.squaredNorm();
-      ++count;
-      if (need_gradient) {
-        out.ybar.col(k) += r;
-        if (anchored) out.ybar.col(k0) -= r;  // the -dy(k0)/dtheta term of the anchor
+      double squared = 0.0;
+      for (Index j = 0; j < ny; ++j) {
+        double r = y[k * sy + j] - targets(k, j);
+        if (anchored) r -= y[k0 * sy + j] - targets(k0, j);
+        squared += r * r;
+        if (need_gradient) {
+          ybar[k * sy + j] += r;
+          if (anchored) ybar[k0 * sy + j] -= r;  // the -dy(k0)/dtheta term of the anchor
+        }
       }
+      J += 0.5 * squared;
+      ++count;
     }
   }
   if (counted) *counted = count;
@@ -448,65 +534,46 @@ double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
     const Layer& L = layers_[l];
     const Offsets& o = offsets_[l];
     Workspace::Layer& S = ws.layers[l];
-    const Index n = L.spec.neurons, P = L.spec.P, Q = L.spec.Q;
-    const Matrix& X = l == 0 ? ws.input : ws.layers[l - 1].y;
-    // dJ/ds with s = g gamma: F'(s) = 1 - y^2 for tanh. Stored in ybar (no longer needed).
-    if (L.spec.activation == Activation::Tanh) {
-      S.ybar.array() *= 1.0 - S.y.array().square();
-    }
-    auto sbar = S.ybar.array();
-    // eq. (3): dJ/dg_j = sum_k sbar_j(k) gamma_j(k)
-    grad.segment(o.g, n) = (sbar * S.gamma.rightCols(T).array()).rowwise().sum().matrix();
-    // Adjoint of eq. (2), the same IIR run backwards in time:
-    // delta(k) = g sbar(k) - sum_p a_p delta(k+p), delta(k) = 0 for k >= T.
-    const Index D = std::max(P, Q);
-    S.delta.resize(n, T + D);
-    S.delta.rightCols(D).setZero();
-    S.delta.leftCols(T) = (sbar.colwise() * L.g.array()).matrix();
-    for (Index k = T - 1; k >= 0; --k) {
-      auto d = S.delta.col(k);
-      for (Index p = 1; p <= P; ++p) d -= L.A.col(p - 1).cwiseProduct(S.delta.col(k + p));
-    }
-    const auto delta = S.delta.leftCols(T).array();
-    // dJ/db_q = sum_k delta(k) phi(k-q); dJ/da_p = -sum_k delta(k) gamma(k-p)
-    for (Index q = 0; q <= Q; ++q) {
-      grad.segment(o.B + q * n, n) =
-          (delta * S.phi.middleCols(Q - q, T).array()).rowwise().sum().matrix();
-    }
-    Matrix abar(n, P);
-    for (Index p = 1; p <= P; ++p) {
-      abar.col(p - 1) = -(delta * S.gamma.middleCols(P - p, T).array()).rowwise().sum().matrix();
-    }
-    if (coordinates == Coordinates::RawA || P == 0) {
-      grad.segment(o.theta, n * P) = abar.reshaped();
-    } else {
-      Matrix jac;
-      Vector a(P);
-      for (Index j = 0; j < n; ++j) {
-        theta_to_a(L.theta.row(j).transpose(), a, &jac);
-        const Vector tbar = jac.transpose() * abar.row(j).transpose();
-        for (Index p = 0; p < P; ++p) grad[o.theta + p * n + j] = tbar[p];
+    const int in_stride = l == 0 ? padded(spec_.inputs) : padded(layers_[l - 1].spec.neurons);
+    const simd::LayerParams p = pack(L, in_stride, S);
+    const Index n = p.n, s = p.stride, P = p.P, Q = p.Q, D = std::max(P, Q);
+    const double* X = l == 0 ? ws.input.data() : ws.layers[l - 1].y.data();
+    double* prev_ybar =
+        l > 0 ? ws.layers[l - 1].ybar.reserve(static_cast<std::size_t>(in_stride * T)) : nullptr;
+    simd::BackwardBuffers buffers{X,
+                                  S.phi.data(),
+                                  S.gamma.data(),
+                                  S.y.data(),
+                                  S.ybar.data(),
+                                  S.delta.reserve(static_cast<std::size_t>(s * (T + D))),
+                                  S.phibar.reserve(static_cast<std::size_t>(s * T)),
+                                  prev_ybar,
+                                  ws.scratch.reserve(static_cast<std::size_t>(8 * (P + Q + 2)))};
+    simd::LayerGradients g{S.gW.reserve(static_cast<std::size_t>(s * L.W.cols())),
+                           S.gc.reserve(static_cast<std::size_t>(s)),
+                           S.gB.reserve(static_cast<std::size_t>(s * (Q + 1))),
+                           S.gA.reserve(static_cast<std::size_t>(s * std::max<Index>(P, 1))),
+                           S.gg.reserve(static_cast<std::size_t>(s))};
+    simd::backward(p, T, buffers, g);
+
+    for (Index c = 0; c < L.W.cols(); ++c)
+      for (Index j = 0; j < n; ++j) grad[o.W + c * n + j] = g.W[c * s + j];
+    if (L.spec.bias)
+      for (Index j = 0; j < n; ++j) grad[o.c + j] = g.c[j];
+    for (Index q = 0; q <= Q; ++q)
+      for (Index j = 0; j < n; ++j) grad[o.B + q * n + j] = g.B[q * s + j];
+    for (Index j = 0; j < n; ++j) {
+      for (Index t = 0; t < P; ++t) {
+        if (coordinates == Coordinates::RawA) {
+          grad[o.theta + t * n + j] = g.A[t * s + j];
+          continue;
+        }
+        // dJ/dtheta_t = sum_p dJ/da_p da_p/dtheta_t (the Jacobian row is P x P column-major).
+        double sum = 0.0;
+        for (Index q = 0; q < P; ++q) sum += L.A_jacobian(j, t * P + q) * g.A[q * s + j];
+        grad[o.theta + t * n + j] = sum;
       }
-    }
-    // dJ/dphi(k) = sum_q b_q delta(k+q)
-    S.phibar.resize(n, T);
-    S.phibar = L.B.col(0).asDiagonal() * S.delta.leftCols(T);
-    for (Index q = 1; q <= Q; ++q) S.phibar += L.B.col(q).asDiagonal() * S.delta.middleCols(q, T);
-    // Adjoint of eq. (1)
-    if (L.spec.single_input) {
-      grad.segment(o.W, n) = (S.phibar.array() * X.array()).rowwise().sum().matrix();
-    } else {
-      Eigen::Map<Matrix> Wbar(grad.data() + o.W, n, L.W.cols());
-      Wbar.noalias() = S.phibar * X.transpose();
-    }
-    if (L.spec.bias) grad.segment(o.c, n) = S.phibar.rowwise().sum();
-    if (l > 0) {
-      Workspace::Layer& prev = ws.layers[l - 1];
-      if (L.spec.single_input) {
-        prev.ybar = L.W.col(0).asDiagonal() * S.phibar;
-      } else {
-        prev.ybar.noalias() = L.W.transpose() * S.phibar;
-      }
+      grad[o.g + j] = g.g[j];
     }
   }
   return J;

@@ -159,8 +159,6 @@ Vector OnlineTrainer::advance(const ConstVectorRef& input) {
   const auto& o = network_.offsets(static_cast<int>(last));
   const Index n = L.spec.neurons, P = L.spec.P;
   output_sensitivities_.setZero();
-  Matrix jac;
-  Vector a(P);
   for (Index j = 0; j < n; ++j) {
     const double fg = s.fprime[j] * L.g[j];
     for (Index i = 0; i < L.W.cols(); ++i)
@@ -169,7 +167,7 @@ Vector OnlineTrainer::advance(const ConstVectorRef& input) {
     for (Index q = 0; q < L.B.cols(); ++q)
       output_sensitivities_(j, o.B + j + n * q) = fg * s.sb_now(j, q);
     if (P > 0) {
-      theta_to_a(L.theta.row(j).transpose(), a, &jac);
+      const auto jac = L.A_jacobian.row(j).reshaped(P, P);
       const Vector st = jac.transpose() * s.sa_now.row(j).transpose();
       for (Index p = 0; p < P; ++p) output_sensitivities_(j, o.theta + j + n * p) = fg * st[p];
     }
@@ -202,7 +200,6 @@ void OnlineTrainer::adapt(const ConstVectorRef& measured) {
   // Updates v += eta delta S_v (eq. 10), computed first so that a non-finite one is skipped whole.
   const double eta = options_.eta;
   std::vector<Layer> updated = layers;
-  Matrix jac;
   for (Index l = 0; l < nl; ++l) {
     Layer& U = updated[static_cast<std::size_t>(l)];
     const LayerState& s = layers_[static_cast<std::size_t>(l)];
@@ -211,9 +208,9 @@ void OnlineTrainer::adapt(const ConstVectorRef& measured) {
     if (U.spec.bias) U.c += eta * s.delta.cwiseProduct(s.sc_now);
     U.B += eta * (s.delta.asDiagonal() * s.sb_now);
     if (P > 0) {
-      Vector a(P);
       for (Index j = 0; j < U.spec.neurons; ++j) {
-        theta_to_a(U.theta.row(j).transpose(), a, &jac);
+        // U is a copy of the current layer, so its cached Jacobian is the one at theta(k).
+        const auto jac = U.A_jacobian.row(j).reshaped(P, P);
         U.theta.row(j) +=
             eta * s.delta[j] * (jac.transpose() * s.sa_now.row(j).transpose()).transpose();
       }

@@ -35,6 +35,8 @@
 // cause; mismatched shapes in the numeric calls are programmer errors (assert).
 
 #include <complex>
+#include <cstddef>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -124,30 +126,46 @@ enum class Coordinates {
   RawA    // dJ/da_p in the theta slots: the raw denominator (the test vectors' convention)
 };
 
-// Buffers reused by simulate()/loss_and_gradient() to avoid reallocation; one per thread.
+// Buffers reused by simulate()/loss_and_gradient() to avoid reallocation; one per thread. The
+// layout is the layer kernels' (analysis/src/simd/layer_kernels.hpp): neurons padded to a
+// multiple of 8, column-major, 64-byte aligned; callers treat a Workspace as opaque.
 struct Workspace {
+  // Uninitialized, 64-byte aligned storage for doubles that only grows.
+  class Buffer {
+   public:
+    double* data() { return data_.get(); }
+    const double* data() const { return data_.get(); }
+    // At least n doubles; the contents are unspecified after a growth.
+    double* reserve(std::size_t n);
+
+   private:
+    struct Free {
+      void operator()(double* p) const noexcept;
+    };
+    std::unique_ptr<double[], Free> data_;
+    std::size_t capacity_ = 0;
+  };
   struct Layer {
-    Matrix phi;     // neurons x (Q + T): columns 0..Q-1 are the initial state
-    Matrix gamma;   // neurons x (P + T)
-    Matrix y;       // neurons x T
-    Matrix ybar;    // neurons x T: dJ/dy
-    Matrix delta;   // neurons x (T + max(P, Q)): dJ/dgamma, zero-padded at the end
-    Matrix phibar;  // neurons x T: dJ/dphi
+    Buffer phi, gamma, y, ybar, delta, phibar;  // states and adjoints over time
+    Buffer W, WT, c, B, A, g;                   // the parameters, packed
+    Buffer gW, gc, gB, gA, gg;                  // their gradients, packed
   };
   std::vector<Layer> layers;
-  Matrix input;  // n_u x T, the transposed input sequence
+  Buffer input;  // padded inputs x T
+  Buffer scratch;
 };
 
 // A neuron's parameters, as stored in one layer (structure of arrays across neurons).
 struct Layer {
   LayerSpec spec;
   int inputs = 0;
-  Matrix W;      // n x m (n x 1 when single_input)
-  Vector c;      // n (zeros and not trained when !spec.bias)
-  Matrix B;      // n x (Q+1)
-  Matrix theta;  // n x P, trained
-  Matrix A;      // n x P, derived from theta by the step-up recursion
-  Vector g;      // n
+  Matrix W;           // n x m (n x 1 when single_input)
+  Vector c;           // n (zeros and not trained when !spec.bias)
+  Matrix B;           // n x (Q+1)
+  Matrix theta;       // n x P, trained
+  Matrix A;           // n x P, derived from theta by the step-up recursion
+  Matrix A_jacobian;  // n x P*P, derived: row j is da/dtheta of neuron j (P x P, column-major)
+  Vector g;           // n
 };
 
 class DynamicNetwork {
@@ -211,7 +229,8 @@ class DynamicNetwork {
   };
   const Offsets& offsets(int layer) const { return offsets_.at(layer); }
 
-  // Re-derives A from theta for every layer (after a direct change of Layer::theta).
+  // Re-derives A (and A_jacobian) from theta for every layer (after a direct change of
+  // Layer::theta).
   void update_denominators();
   // Mutable layer access for trainers that update parameters in place (the online trainer);
   // call update_denominators() after changing theta.
