@@ -106,7 +106,7 @@ struct SlotResult {
 // Loss (and gradient) of each item in slots, items evaluated in parallel; reduced by the caller.
 class Evaluator {
  public:
-  Evaluator(const DynamicNetwork& network, int threads) : network_(network), threads_(threads) {
+  Evaluator(const DynamicNetwork& network, int threads) : network_(network), pool_(threads) {
     workspaces_.resize(static_cast<std::size_t>(threads));
   }
 
@@ -115,7 +115,7 @@ class Evaluator {
   double windows(const DataSplit& split, const std::vector<Index>& items, Index warmup,
                  Index horizon, Vector* gradient, Index* counted) {
     slots_.resize(items.size());
-    detail::parallel_for(static_cast<Index>(items.size()), threads_, [&](Index i, int worker) {
+    pool_.run(static_cast<Index>(items.size()), [&](Index i, int worker) {
       const TrainingWindow& w =
           split.windows[static_cast<std::size_t>(items[static_cast<std::size_t>(i)])];
       const Sequence& s = split.train[static_cast<std::size_t>(w.sequence)];
@@ -130,7 +130,7 @@ class Evaluator {
 
   double sequences(const std::vector<Sequence>& data, Index warmup, Index horizon, Index* counted) {
     slots_.resize(data.size());
-    detail::parallel_for(static_cast<Index>(data.size()), threads_, [&](Index i, int worker) {
+    pool_.run(static_cast<Index>(data.size()), [&](Index i, int worker) {
       const Sequence& s = data[static_cast<std::size_t>(i)];
       SlotResult& r = slots_[static_cast<std::size_t>(i)];
       r.J = network_.loss_and_gradient(s.inputs, s.outputs, LossSpec{warmup, horizon},
@@ -160,7 +160,7 @@ class Evaluator {
   }
 
   const DynamicNetwork& network_;
-  int threads_;
+  detail::WorkerPool pool_;
   std::vector<Workspace> workspaces_;
   std::vector<SlotResult> slots_;
 };

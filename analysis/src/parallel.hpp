@@ -3,8 +3,11 @@
 // runs on worker i % workers and writes only its own result slot; callers reduce the slots in
 // task order afterwards, so results do not depend on the number of workers.
 
+#include <atomic>
+#include <condition_variable>
 #include <exception>
 #include <functional>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -12,30 +15,116 @@
 
 namespace anemone::analysis::detail {
 
-// Runs task(i, worker) for i in [0, n); worker 0 is the calling thread. Rethrows the first
-// exception a task threw after all threads have joined.
-inline void parallel_for(Index n, int workers, const std::function<void(Index, int)>& task) {
-  const int used = static_cast<int>(std::min<Index>(std::max(workers, 1), n));
-  if (used <= 1) {
-    for (Index i = 0; i < n; ++i) task(i, 0);
-    return;
+// `workers` - 1 threads that live as long as the pool. A training's batches take a millisecond
+// or less, so both waits spin briefly (kSpin polls, some 50 microseconds) before they sleep: waking
+// a sleeping thread costs tens of microseconds on a virtual machine, a measurable share of a batch.
+// Worker 0 is the calling thread. One run() at a time; run() is not reentrant.
+class WorkerPool {
+ public:
+  explicit WorkerPool(int workers) : workers_(std::max(workers, 1)) {
+    errors_.resize(static_cast<std::size_t>(workers_));
+    for (int w = 1; w < workers_; ++w) threads_.emplace_back([this, w] { loop(w); });
   }
-  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(used));
-  auto run = [&](int w) {
-    try {
-      for (Index i = w; i < n; i += used) task(i, w);
-    } catch (...) {
-      errors[static_cast<std::size_t>(w)] = std::current_exception();
+  ~WorkerPool() {
+    {
+      std::lock_guard lock(mutex_);
+      stop_.store(true);
     }
-  };
-  std::vector<std::thread> threads;
-  threads.reserve(static_cast<std::size_t>(used - 1));
-  for (int w = 1; w < used; ++w) threads.emplace_back(run, w);
-  run(0);
-  for (auto& t : threads) t.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
-}
+    start_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+  WorkerPool(const WorkerPool&) = delete;
+  WorkerPool& operator=(const WorkerPool&) = delete;
+
+  int workers() const { return workers_; }
+
+  // Runs task(i, worker) for i in [0, n), task i on worker i % min(workers, n). Rethrows the
+  // first exception (in worker order) after every task has finished.
+  void run(Index n, const std::function<void(Index, int)>& task) {
+    const int used = static_cast<int>(std::min<Index>(workers_, n));
+    if (used <= 1) {
+      for (Index i = 0; i < n; ++i) task(i, 0);
+      return;
+    }
+    task_ = &task;
+    n_ = n;
+    used_ = used;
+    pending_.store(used - 1);
+    {
+      std::lock_guard lock(mutex_);
+      generation_.fetch_add(1, std::memory_order_release);
+    }
+    start_.notify_all();
+    share(0);
+    if (!spin([this] { return pending_.load(std::memory_order_acquire) == 0; })) {
+      std::unique_lock lock(mutex_);
+      done_.wait(lock, [this] { return pending_.load(std::memory_order_acquire) == 0; });
+    }
+    for (auto& e : errors_) {
+      if (e) {
+        std::exception_ptr first = e;
+        for (auto& clear : errors_) clear = nullptr;
+        std::rethrow_exception(first);
+      }
+    }
+  }
+
+ private:
+  static constexpr int kSpin = 2000;
+
+  // Polls `ready` up to kSpin times; true when it became true.
+  template <typename Ready>
+  static bool spin(Ready ready) {
+    for (int i = 0; i < kSpin; ++i) {
+      if (ready()) return true;
+      __builtin_ia32_pause();
+    }
+    return ready();
+  }
+
+  void share(int w) {
+    try {
+      for (Index i = w; i < n_; i += used_) (*task_)(i, w);
+    } catch (...) {
+      errors_[static_cast<std::size_t>(w)] = std::current_exception();
+    }
+  }
+
+  void loop(int w) {
+    unsigned long seen = 0;
+    for (;;) {
+      auto started = [&] {
+        return stop_.load() || generation_.load(std::memory_order_acquire) != seen;
+      };
+      if (!spin(started)) {
+        std::unique_lock lock(mutex_);
+        start_.wait(lock, started);
+      }
+      if (stop_.load()) return;
+      seen = generation_.load(std::memory_order_acquire);
+      if (w >= used_) continue;  // this run needs fewer workers
+      share(w);
+      if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+        std::lock_guard lock(mutex_);  // pairs with the caller's predicate check
+        done_.notify_one();
+      }
+    }
+  }
+
+  const int workers_;
+  std::vector<std::thread> threads_;
+  std::vector<std::exception_ptr> errors_;
+  std::mutex mutex_;
+  std::condition_variable start_, done_;
+  // Written by run() before the generation is published (release), read by workers after they
+  // see it (acquire).
+  const std::function<void(Index, int)>* task_ = nullptr;
+  Index n_ = 0;
+  int used_ = 0;
+  std::atomic<int> pending_{0};
+  std::atomic<unsigned long> generation_{0};
+  std::atomic<bool> stop_{false};
+};
 
 inline int resolve_threads(int threads) {
   if (threads > 0) return threads;
