@@ -63,3 +63,15 @@ anemone_test_suite(logger anemone::logger)
 anemone_test_suite(analysis anemone::analysis)
 anemone_test_suite(sample_missions anemone::sample_missions)
 anemone_test_suite(cli anemone::logger nlohmann_json::nlohmann_json)
+
+# The engine's layer kernels have two builds (analysis/src/simd/layer_kernels.hpp); on a CPU with
+# AVX-512 the suites above test that one, so the portable build runs the engine's tests again.
+add_test(NAME analysis_generic_simd
+         COMMAND anemone_analysis_tests "[network],[gradient],[batch],[online],[checkpoint]"
+                 --durations no)
+set_tests_properties(analysis_generic_simd PROPERTIES ENVIRONMENT "ANEMONE_SIMD=generic"
+                                                      TIMEOUT 1800 LABELS analysis)
+add_test(NAME analysis_data_generic_simd COMMAND anemone_analysis_data_tests --durations no)
+set_tests_properties(analysis_data_generic_simd PROPERTIES ENVIRONMENT "ANEMONE_SIMD=generic"
+                                                           SKIP_RETURN_CODE 77 TIMEOUT 1800
+                                                           LABELS "analysis;data")

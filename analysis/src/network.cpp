@@ -322,6 +322,8 @@ NetworkState DynamicNetwork::zero_state() const {
   return state;
 }
 
+std::string_view kernel_build() { return simd::use_avx512() ? "avx512" : "generic"; }
+
 // ---------------------------------------------------------------------------------------------
 // Buffers and packing for the layer kernels (analysis/src/simd/layer_kernels.hpp).
 

@@ -100,6 +100,7 @@ void bench_train(Context& ctx, const BenchTrainArgs& a) {
   const double gflops = flops_per_epoch / per_epoch * 1e-9;
   if (a.json) {
     print_json({{"threads", threads},
+                {"kernels", an::kernel_build()},
                 {"hidden", a.hidden},
                 {"P", a.P},
                 {"Q", a.Q},
@@ -121,6 +122,7 @@ void bench_train(Context& ctx, const BenchTrainArgs& a) {
   }
   std::cout << "seconds per epoch:   " << format_fixed(per_epoch, 4) << " (fastest epoch "
             << format_fixed(min_epoch, 4) << ")\n"
+            << "kernels:             " << an::kernel_build() << "\n"
             << "sample-steps per s:  " << format_fixed(rate, 0) << "\n"
             << "GFLOP/s:             " << format_fixed(gflops, 2) << " ("
             << format_fixed(flops_per_epoch * 1e-9, 3) << " GFLOP per epoch)\n"

@@ -2,6 +2,8 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstdlib>
+#include <string>
 
 #include "anemone/analysis/network.hpp"
 #include "anemone/analysis/random.hpp"
@@ -239,4 +241,14 @@ TEST_CASE("a long free run computed in blocks equals the single-pass run of the 
   Matrix longer(5001, arch.inputs);
   longer << u, u.topRows(1);
   CHECK((next.row(0) - net.simulate(longer).row(5000)).cwiseAbs().maxCoeff() <= 1e-12);
+}
+
+TEST_CASE("ANEMONE_SIMD=generic selects the portable kernels, otherwise the CPU decides",
+          "[analysis][network]") {
+  const char* forced = std::getenv("ANEMONE_SIMD");
+  if (forced && std::string(forced) == "generic") {
+    REQUIRE(kernel_build() == "generic");
+  } else {
+    REQUIRE(kernel_build() == (__builtin_cpu_supports("avx512f") ? "avx512" : "generic"));
+  }
 }

@@ -245,6 +245,12 @@ class DynamicNetwork {
   Index parameter_count_ = 0;
 };
 
+// Which build of the layer kernels this process runs: "avx512" (the CPU has AVX-512F) or
+// "generic"; the environment variable ANEMONE_SIMD=generic forces the portable one. Fixed for
+// the life of the process. The builds round differently, so a seed reproduces bit for bit
+// within one build.
+std::string_view kernel_build();
+
 // Reflection-coefficient parametrization of one denominator, exposed for the trainers and tests:
 //   k_p = tanh(theta_p),  a^ = step_up(k),  a_p = rho^p a^_p,  rho = kPoleRadius.
 // Every |k_p| <= 1 puts the roots of a^ in the closed unit disk; the scaling by rho^p maps a root
