@@ -52,6 +52,7 @@ void TrainOptions::Validate() const {
   if (patience < 0) fail("patience must be >= 0 (0: off)");
   if (threads < 0) fail("threads must be >= 0 (0: all cores)");
   if (horizon < 0) fail("horizon must be >= 0 samples (0: none)");
+  if (anchor_stride < 0) fail("anchor_stride must be >= 0 samples (0: consecutive windows)");
   if (lbfgs.memory < 1) fail("lbfgs memory must be >= 1");
   if (!(adam.beta1 >= 0.0 && adam.beta1 < 1.0 && adam.beta2 >= 0.0 && adam.beta2 < 1.0))
     fail("Adam betas must be in [0, 1)");
@@ -112,8 +113,8 @@ class Evaluator {
 
   // Sums windows `items` (indices into `windows`) in the given order; returns the MSE and, when
   // gradient is non-null, its gradient.
-  double windows(const DataSplit& split, const std::vector<Index>& items, Index warmup,
-                 Index horizon, Vector* gradient, Index* counted) {
+  double windows(const DataSplit& split, const std::vector<Index>& items, const LossSpec& loss,
+                 Vector* gradient, Index* counted) {
     slots_.resize(items.size());
     pool_.run(static_cast<Index>(items.size()), [&](Index i, int worker) {
       const TrainingWindow& w =
@@ -121,19 +122,19 @@ class Evaluator {
       const Sequence& s = split.train[static_cast<std::size_t>(w.sequence)];
       SlotResult& r = slots_[static_cast<std::size_t>(i)];
       r.J = network_.loss_and_gradient(
-          s.inputs.middleRows(w.start, w.length), s.outputs.middleRows(w.start, w.length),
-          LossSpec{warmup, horizon}, workspaces_[static_cast<std::size_t>(worker)],
-          gradient ? &r.gradient : nullptr, Coordinates::Theta, nullptr, &r.counted);
+          s.inputs.middleRows(w.start, w.length), s.outputs.middleRows(w.start, w.length), loss,
+          workspaces_[static_cast<std::size_t>(worker)], gradient ? &r.gradient : nullptr,
+          Coordinates::Theta, nullptr, &r.counted);
     });
     return reduce(gradient, counted);
   }
 
-  double sequences(const std::vector<Sequence>& data, Index warmup, Index horizon, Index* counted) {
+  double sequences(const std::vector<Sequence>& data, const LossSpec& loss, Index* counted) {
     slots_.resize(data.size());
     pool_.run(static_cast<Index>(data.size()), [&](Index i, int worker) {
       const Sequence& s = data[static_cast<std::size_t>(i)];
       SlotResult& r = slots_[static_cast<std::size_t>(i)];
-      r.J = network_.loss_and_gradient(s.inputs, s.outputs, LossSpec{warmup, horizon},
+      r.J = network_.loss_and_gradient(s.inputs, s.outputs, loss,
                                        workspaces_[static_cast<std::size_t>(worker)], nullptr,
                                        Coordinates::Theta, nullptr, &r.counted);
     });
@@ -185,7 +186,14 @@ double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>&
                      Index warmup, Index horizon, int threads) {
   check_shapes(network, sequences);
   Evaluator evaluator(network, detail::resolve_threads(threads));
-  return evaluator.sequences(sequences, warmup, horizon, nullptr);
+  return evaluator.sequences(sequences, LossSpec{warmup, horizon}, nullptr);
+}
+
+double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>& sequences,
+                     const LossSpec& loss, int threads) {
+  check_shapes(network, sequences);
+  Evaluator evaluator(network, detail::resolve_threads(threads));
+  return evaluator.sequences(sequences, loss, nullptr);
 }
 
 TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& data,
@@ -273,8 +281,7 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
             order.begin() + static_cast<std::ptrdiff_t>(b0),
             order.begin() + static_cast<std::ptrdiff_t>(std::min(order.size(), b0 + batch)));
         Index counted = 0;
-        const double mse =
-            evaluator.windows(split, items, options.warmup, options.horizon, &gradient, &counted);
+        const double mse = evaluator.windows(split, items, options.loss(), &gradient, &counted);
         if (counted == 0) continue;
         if (!std::isfinite(mse) || !gradient.allFinite()) {
           finite = false;
@@ -293,7 +300,7 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     } else {
       const auto outcome = lbfgs.iterate(x, [&](const Vector& p, Vector& g) {
         network.set_parameters(p);
-        return evaluator.windows(split, all, options.warmup, options.horizon, &g, nullptr);
+        return evaluator.windows(split, all, options.loss(), &g, nullptr);
       });
       network.set_parameters(x);
       if (outcome == LbfgsOutcome::NonFinite) {
@@ -312,9 +319,8 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
                         "; kept the parameters of epoch " + std::to_string(state.best_epoch) +
                         " (try a smaller learning rate or gradient clipping)");
     }
-    const double val_loss =
-        has_val ? evaluator.sequences(split.validation, options.warmup, options.horizon, nullptr)
-                : std::numeric_limits<double>::quiet_NaN();
+    const double val_loss = has_val ? evaluator.sequences(split.validation, options.loss(), nullptr)
+                                    : std::numeric_limits<double>::quiet_NaN();
     const double metric = has_val ? val_loss : train_loss;
 
     ++state.epoch;

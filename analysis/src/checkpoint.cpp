@@ -165,7 +165,7 @@ void channels(Ar& ar, const char* name, std::vector<ChannelInfo>& cs) {
 }
 
 template <class Ar>
-void transfer(Ar& ar, Checkpoint& c) {
+void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
   // Architecture.
   ar& make_nvp("inputs", c.spec.inputs);
   std::int64_t layers = static_cast<std::int64_t>(c.spec.layers.size());
@@ -203,6 +203,11 @@ void transfer(Ar& ar, Checkpoint& c) {
   ar& make_nvp("seed", o.seed);
   ar& make_nvp("threads", o.threads);
   ar& make_nvp("horizon", o.horizon);
+  if (version >= 2) {
+    ar& make_nvp("anchor_stride", o.anchor_stride);
+  } else {
+    o.anchor_stride = 0;  // version 1 trained on eval's consecutive windows only
+  }
   ar& make_nvp("initialize", o.initialize);
   scalar(ar, "init_theta_range", o.init.theta_range);
   scalar(ar, "init_b_scale", o.init.b_scale);
@@ -266,23 +271,23 @@ std::string encode(const Checkpoint& checkpoint, ArchiveFormat format) {
   return out.str();
 }
 
-Checkpoint decode(const std::string& payload, ArchiveFormat format) {
+Checkpoint decode(const std::string& payload, ArchiveFormat format, int version) {
   Checkpoint c;
   std::istringstream in(payload, std::ios::binary);
   switch (format) {
     case ArchiveFormat::Binary: {
       boost::archive::binary_iarchive ar(in);
-      transfer(ar, c);
+      transfer(ar, c, version);
       break;
     }
     case ArchiveFormat::Text: {
       boost::archive::text_iarchive ar(in);
-      transfer(ar, c);
+      transfer(ar, c, version);
       break;
     }
     case ArchiveFormat::Xml: {
       boost::archive::xml_iarchive ar(in);
-      transfer(ar, c);
+      transfer(ar, c, version);
       break;
     }
   }
@@ -361,9 +366,10 @@ Checkpoint load_checkpoint(const std::filesystem::path& path) {
   const auto version = parse_int(version_text);
   if (!version)
     throw Error(name + ": malformed checkpoint header (format version '" + version_text + "')");
-  if (*version != kCheckpointFormatVersion)
+  if (*version < kOldestCheckpointFormatVersion || *version > kCheckpointFormatVersion)
     throw Error(name + " has checkpoint format version " + version_text +
-                "; this anemone reads version " + std::to_string(kCheckpointFormatVersion));
+                "; this anemone reads versions " + std::to_string(kOldestCheckpointFormatVersion) +
+                " to " + std::to_string(kCheckpointFormatVersion));
   ArchiveFormat format;
   try {
     format = parse_archive_format(format_text);
@@ -381,7 +387,7 @@ Checkpoint load_checkpoint(const std::filesystem::path& path) {
     throw Error(name + " is corrupted: the payload's SHA-256 does not match the header");
   Checkpoint c;
   try {
-    c = decode(payload, format);
+    c = decode(payload, format, static_cast<int>(*version));
   } catch (const Error& e) {
     throw Error(name + ": cannot decode the checkpoint: " + e.what());
   } catch (const std::exception& e) {

@@ -510,7 +510,26 @@ double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
   Index count = 0;
   const Index H = loss.horizon > 0 ? loss.horizon : T;
   const bool anchored = loss.horizon > 0;
-  for (Index k0 = 0; k0 < T; k0 += H) {
+  if (anchored && loss.anchor_stride > 0) {
+    // A window from every anchor_stride-th sample, the windows overlapping.
+    for (Index k0 = loss.warmup; k0 < T; k0 += loss.anchor_stride) {
+      const Index k1 = std::min(T, k0 + H);
+      for (Index k = k0; k < k1; ++k) {
+        double squared = 0.0;
+        for (Index j = 0; j < ny; ++j) {
+          const double r = (y[k * sy + j] - targets(k, j)) - (y[k0 * sy + j] - targets(k0, j));
+          squared += r * r;
+          if (need_gradient) {
+            ybar[k * sy + j] += r;
+            ybar[k0 * sy + j] -= r;
+          }
+        }
+        J += 0.5 * squared;
+        ++count;
+      }
+    }
+  }
+  for (Index k0 = 0; k0 < T && !(anchored && loss.anchor_stride > 0); k0 += H) {
     const Index k1 = std::min(T, k0 + H);
     for (Index k = std::max(k0, loss.warmup); k < k1; ++k) {
       double squared = 0.0;

@@ -85,6 +85,7 @@ struct TrainArgs {
   an::Index window = an::TrainOptions{}.window;
   an::Index train_warmup = an::TrainOptions{}.warmup;
   an::Index batch_windows = an::TrainOptions{}.batch_windows;
+  an::Index anchor_stride = an::TrainOptions{}.anchor_stride;
   double val_fraction = an::TrainOptions{}.val_fraction;
   int patience = an::TrainOptions{}.patience;
   double clip = an::TrainOptions{}.clip_norm;
@@ -261,6 +262,7 @@ void run_train(const Context& ctx, const TrainArgs& a) {
     options.window = a.window;
     options.warmup = a.train_warmup;
     options.batch_windows = a.batch_windows;
+    options.anchor_stride = a.anchor_stride;
     options.val_fraction = a.val_fraction;
     options.patience = a.patience;
     options.clip_norm = a.clip;
@@ -333,7 +335,7 @@ void run_train(const Context& ctx, const TrainArgs& a) {
         trainer.reset();
         trainer.run(seq.inputs, seq.outputs);
       }
-      double loss = an::sequence_loss(network, sequences, options.warmup, options.horizon);
+      double loss = an::sequence_loss(network, sequences, options.loss());
       ctx.log("online pass " + std::to_string(epoch) + "/" + std::to_string(options.epochs) +
               "  free-run loss " + format_fixed(loss, 6));
     }
@@ -804,6 +806,9 @@ void register_model_commands(CLI::App& app, Context& ctx) {
   train->add_option("--train-warmup", t.train_warmup,
                     "Samples at the start of each window excluded from the loss");
   train->add_option("--batch-windows", t.batch_windows, "Windows per Adam step (0: all)");
+  train->add_option("--anchor-stride", t.anchor_stride,
+                    "With --horizon: anchor a horizon window at every N-th sample of a training "
+                    "window (0: only eval's consecutive windows)");
   train->add_option("--val-fraction", t.val_fraction,
                     "Tail of the training data held out for early stopping");
   train->add_option("--patience", t.patience,

@@ -187,10 +187,10 @@ TEST_CASE("a truncated, corrupted, wrong-version or foreign file is refused with
   }
   SECTION("another format version") {
     std::string bad = good;
-    bad.replace(good.find(" 1 "), 3, " 2 ");
+    bad.replace(good.find(" 2 "), 3, " 3 ");
     anemone::test::write_file(path, bad);
-    CHECK_THROWS_WITH(load_checkpoint(path),
-                      Catch::Contains("format version 2") && Catch::Contains("reads version 1"));
+    CHECK_THROWS_WITH(load_checkpoint(path), Catch::Contains("format version 3") &&
+                                                 Catch::Contains("reads versions 1 to 2"));
   }
   SECTION("not a checkpoint") {
     anemone::test::write_file(path, "time_s,depth\n0,1\n");

@@ -175,3 +175,49 @@ TEST_CASE("the anchored loss is zero at every window start and equals the plain 
                               &counted) < plain);
   CHECK(counted == 26);
 }
+
+TEST_CASE("the every-anchor loss gradient is exact, with strides 1 and 4", "[analysis][gradient]") {
+  Case c;
+  c.arch.inputs = 2;
+  c.arch.outputs = 2;
+  c.arch.hidden = {4};
+  c.arch.P = 2;
+  c.arch.Q = 2;
+  c.loss.horizon = 9;
+  c.loss.warmup = 5;
+  c.loss.anchor_stride = 1;
+  double gnorm = 0.0;
+  CHECK(relative_error(c, 31, &gnorm) <= kGradientTolerance);
+  c.loss.anchor_stride = 4;
+  c.arch.output_activation = Activation::Tanh;
+  c.with_state = true;
+  CHECK(relative_error(c, 32, &gnorm) <= kGradientTolerance);
+}
+
+TEST_CASE("the every-anchor loss sums each anchor's window, computed by hand",
+          "[analysis][gradient]") {
+  Random random(5);
+  DynamicNetwork net(make_network_spec(ArchitectureOptions{}));
+  net.initialize(random);
+  const Index T = 23, H = 6, warmup = 3, stride = 2;
+  const Matrix u = random_matrix(random, T, 3);
+  const Matrix yd = random_matrix(random, T, 2);
+  const Matrix r = net.simulate(u) - yd;
+  double J = 0.0;
+  Index pairs = 0;
+  for (Index k0 = warmup; k0 < T; k0 += stride) {
+    for (Index k = k0; k < std::min(T, k0 + H); ++k) {
+      J += 0.5 * (r.row(k) - r.row(k0)).squaredNorm();
+      ++pairs;
+    }
+  }
+  Workspace ws;
+  Index counted = 0;
+  const double loss = net.loss_and_gradient(u, yd, LossSpec{warmup, H, stride}, ws, nullptr,
+                                            Coordinates::Theta, nullptr, &counted);
+  CHECK(counted == pairs);
+  CHECK(loss == Approx(J).epsilon(1e-12));
+  // Stride H from the warm-up is eval's consecutive windows shifted to start at the warm-up.
+  CHECK(net.loss_and_gradient(u, yd, LossSpec{0, H, H}, ws, nullptr) ==
+        Approx(net.loss_and_gradient(u, yd, LossSpec{0, H, 0}, ws, nullptr)).epsilon(1e-12));
+}

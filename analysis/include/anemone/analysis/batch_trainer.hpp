@@ -60,16 +60,20 @@ struct TrainOptions {
   double val_fraction = 0.2;  // tail of the data for validation (0: none)
   int patience = 40;          // epochs without improvement before stopping (0: off)
   std::uint64_t seed = 1;
-  int threads = 1;         // worker threads (0: hardware concurrency)
-  Index horizon = 0;       // anchored-window loss horizon in samples (0: none)
-  bool initialize = true;  // draw initial parameters from the seed; false:
-                           // start from the network's current parameters
+  int threads = 1;          // worker threads (0: hardware concurrency)
+  Index horizon = 0;        // anchored-window loss horizon in samples (0: none)
+  Index anchor_stride = 1;  // with a horizon: a window from every s-th sample (LossSpec); 0: the
+                            // consecutive windows of eval only (one anchor phase)
+  bool initialize = true;   // draw initial parameters from the seed; false:
+                            // start from the network's current parameters
   InitOptions init;
   AdamOptions adam;  // lr above overrides adam.lr
   LbfgsOptions lbfgs;
 
   // Throws anemone::Error naming the first invalid option and the accepted range.
   void Validate() const;
+  // The loss the trainer minimizes (and validates with).
+  LossSpec loss() const { return {warmup, horizon, horizon > 0 ? anchor_stride : 0}; }
 };
 
 struct LearningCurve {
@@ -158,5 +162,7 @@ DataSplit split_data(const std::vector<Sequence>& data, const TrainOptions& opti
 // each from a zero state, with `warmup` and `horizon` as in LossSpec. NaN when nothing counts.
 double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>& sequences,
                      Index warmup, Index horizon, int threads = 1);
+double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>& sequences,
+                     const LossSpec& loss, int threads = 1);
 
 }  // namespace anemone::analysis

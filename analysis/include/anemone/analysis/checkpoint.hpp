@@ -29,7 +29,10 @@
 
 namespace anemone::analysis {
 
-constexpr int kCheckpointFormatVersion = 1;
+// Version 2 added TrainOptions::anchor_stride; version 1 files read with anchor_stride 0 (what
+// they were trained with).
+constexpr int kCheckpointFormatVersion = 2;
+constexpr int kOldestCheckpointFormatVersion = 1;
 
 enum class ArchiveFormat { Binary, Text, Xml };
 std::string_view to_string(ArchiveFormat format);

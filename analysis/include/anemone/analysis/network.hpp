@@ -115,9 +115,16 @@ struct NetworkState {
 // What the loss counts. With horizon H > 0 the output is anchored in consecutive windows of H
 // samples from the sequence's first sample: within a window starting at k0 the compared output
 // is y(k) - y(k0) + y_d(k0) (DESIGN.md Evaluation); the filters run freely through all windows.
+//
+// With anchor_stride s >= 1 (and H > 0) there is instead a window of H samples from every s-th
+// sample from the warm-up on (k0 = warmup, warmup + s, ...; the last ones cut at T), each
+// anchored at its own start, so every sample is compared against many anchors: the loss sums
+// 1/2 ||r(k) - r(k0)||^2 over every (k0, k) pair, r = y - y_d, and counts pairs. This is the
+// training objective for a horizon (every phase of eval's anchors); eval itself uses s = 0.
 struct LossSpec {
   Index warmup = 0;   // samples at the start excluded from the loss (they still run the filters)
   Index horizon = 0;  // 0: no anchoring (pure simulation error)
+  Index anchor_stride = 0;  // 0: consecutive windows from sample 0; s: a window from every s-th
 };
 
 // Coordinates of the denominator entries of a gradient.
