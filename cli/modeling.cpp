@@ -1,5 +1,6 @@
 #include "modeling.hpp"
 
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -149,6 +150,62 @@ ModelFile load_model_file(const std::string& path) {
     throw Error(path + ": the model file's dataset settings are unreadable: " + e.what());
   }
   return model;
+}
+
+namespace {
+
+std::string list_text(const std::vector<std::string>& items) {
+  std::string text;
+  for (const auto& item : items) text += (text.empty() ? "" : ",") + item;
+  return "'" + text + "'";
+}
+
+std::string clocks_text(const std::map<std::string, std::string>& clocks) {
+  std::vector<std::string> items;
+  for (const auto& [stream, clock] : clocks) items.push_back(stream + "=" + clock);
+  return list_text(items);
+}
+
+// The first setting in which `b` differs from `a`, as {what, b's value, a's value}; nothing
+// when they agree. Doubles compare exactly: they were parsed from the same kind of text
+// and stored in JSON, which round-trips.
+std::optional<std::array<std::string, 3>> first_difference(const DatasetSettings& a,
+                                                           const DatasetSettings& b) {
+  if (a.inputs != b.inputs) return {{"inputs", list_text(b.inputs), list_text(a.inputs)}};
+  if (a.outputs != b.outputs) return {{"outputs", list_text(b.outputs), list_text(a.outputs)}};
+  if (a.rate_hz != b.rate_hz) {
+    return {{"rate (Hz)", format_double(b.rate_hz), format_double(a.rate_hz)}};
+  }
+  if (a.clocks != b.clocks) return {{"clocks", clocks_text(b.clocks), clocks_text(a.clocks)}};
+  if (a.max_gap_s != b.max_gap_s) {
+    return {{"gap threshold (s)", format_double(b.max_gap_s), format_double(a.max_gap_s)}};
+  }
+  if (a.derive != b.derive) {
+    return {{"derived channels", list_text(b.derive), list_text(a.derive)}};
+  }
+  if (a.derive_window_s != b.derive_window_s) {
+    return {{"derivative window (s)", format_double(b.derive_window_s),
+             format_double(a.derive_window_s)}};
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::vector<ModelFile> load_ensemble(const std::vector<std::string>& paths) {
+  if (paths.empty()) throw Error("no model given (--model FILE)");
+  std::vector<ModelFile> models;
+  models.reserve(paths.size());
+  for (const auto& path : paths) models.push_back(load_model_file(path));
+  const DatasetSettings first = models.front().settings();
+  for (std::size_t i = 1; i < models.size(); ++i) {
+    if (auto d = first_difference(first, models[i].settings())) {
+      throw Error(paths[i] + ": differs from the first model " + paths.front() + " in its " +
+                  (*d)[0] + ": " + (*d)[1] + " against " + (*d)[2] +
+                  " (the models of an ensemble must share channels and dataset settings)");
+    }
+  }
+  return models;
 }
 
 }  // namespace anemone::cli

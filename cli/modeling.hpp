@@ -66,6 +66,15 @@ void save_model_file(const std::string& path, const ModelFile& model,
                      const std::string& format = "binary");
 ModelFile load_model_file(const std::string& path);
 
+// The models of an ensemble (`eval` / `predict` with several --model): loaded in the order
+// given. Every model must record the same dataset settings as the first one (inputs, outputs,
+// rate, clocks, gap threshold, derived channels and their window), so that one synchronized
+// mission serves them all and their outputs can be averaged channel by channel. Throws
+// anemone::Error when `paths` is empty, a file cannot be loaded (load_model_file's errors), or a
+// model's settings differ from the first model's: the message names both files and the first
+// differing setting with both values.
+std::vector<ModelFile> load_ensemble(const std::vector<std::string>& paths);
+
 // Normalizes every segment of `set` into trainer sequences.
 std::vector<analysis::Sequence> normalized_sequences(const analysis::SequenceSet& set,
                                                      const analysis::Normalization& norm);

@@ -434,7 +434,7 @@ void run_train(const Context& ctx, const TrainArgs& a) {
 // ---- eval ------------------------------------------------------------------------------------
 
 struct EvalArgs {
-  std::string model;
+  std::vector<std::string> models;  // one model, or the members of an ensemble
   std::vector<std::string> missions;
   std::string dataset;
   std::string mode = "simulation";
@@ -474,6 +474,21 @@ std::vector<an::Matrix> simulate_model(const ModelFile& model, const an::Sequenc
   return out;
 }
 
+// The output of an ensemble: per segment, the mean over models of their outputs in physical
+// units, summed in the order the models were given and then divided by their count. A single
+// model's output is returned as it is, so one --model reproduces the single-model result bit for
+// bit. outputs[m][s] is model m's output on segment s; every model has the same segments and
+// shapes (same dataset settings, load_ensemble).
+std::vector<an::Matrix> ensemble_mean(std::vector<std::vector<an::Matrix>> outputs) {
+  std::vector<an::Matrix> mean = std::move(outputs.front());
+  if (outputs.size() == 1) return mean;
+  for (std::size_t m = 1; m < outputs.size(); ++m) {
+    for (std::size_t s = 0; s < mean.size(); ++s) mean[s] += outputs[m][s];
+  }
+  for (auto& segment : mean) segment /= static_cast<double>(outputs.size());
+  return mean;
+}
+
 void print_eval_text(const an::EvaluationReport& r) {
   std::cout << "horizon "
             << (std::isfinite(r.horizon_s) ? format_double(r.horizon_s) + " s" : "inf")
@@ -502,19 +517,25 @@ void print_eval_text(const an::EvaluationReport& r) {
 }
 
 void run_eval(const Context& ctx, const EvalArgs& a) {
-  ModelFile model = load_model_file(a.model);
+  // Several models form an ensemble: the reported output is the mean of theirs. Averaging
+  // commutes with the additive anchoring of a finite horizon (mean(y_m - y_m(k0)) + y(k0) is the
+  // mean of the anchored outputs), so the protocol runs once on the mean. In prediction mode each
+  // model adapts online on its own, as it would alone. Baselines come from the first model.
+  std::vector<ModelFile> models = load_ensemble(a.models);
+  const ModelFile& model = models.front();
   DatasetSettings settings = model.settings();
   an::SequenceSet data = load_sequences(ctx, a.missions, settings, a.dataset);
-  std::vector<an::Matrix> predicted;
+  std::vector<std::vector<an::Matrix>> outputs;
   if (a.mode == "prediction") {
     an::OnlineOptions online;
     online.eta = a.online_lr;
     online.variant = an::parse_online_variant(a.online_variant);
     online.Validate();
-    predicted = predict_online(model, data, online);
+    for (const auto& m : models) outputs.push_back(predict_online(m, data, online));
   } else {
-    predicted = simulate_model(model, data);
+    for (const auto& m : models) outputs.push_back(simulate_model(m, data));
   }
+  std::vector<an::Matrix> predicted = ensemble_mean(std::move(outputs));
 
   an::EvaluationInput input;
   for (const auto& c : data.output_channels) input.outputs.push_back({c.name, c.unit, c.is_angle});
@@ -542,11 +563,16 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
   }
   if (a.json) {
     auto j = nlohmann::json::parse(an::report_to_json(report));
-    j["model"] = a.model;
+    j["model"] = a.models.front();
+    j["models"] = a.models;
     j["missions"] = a.missions;
     j["mode"] = a.mode;
     print_json(j);
   } else {
+    if (models.size() > 1) {
+      std::cout << "network: the mean of " << models.size() << " models (baselines from "
+                << a.models.front() << ")\n";
+    }
     print_eval_text(report);
   }
 }
@@ -554,15 +580,15 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
 // ---- predict ---------------------------------------------------------------------------------
 
 struct PredictArgs {
-  std::string model;
+  std::vector<std::string> models;  // one model, or the members of an ensemble
   std::string mission;
   std::string controls;
   std::string out;
 };
 
 void run_predict(const Context& ctx, const PredictArgs& a) {
-  ModelFile model = load_model_file(a.model);
-  DatasetSettings settings = model.settings();
+  std::vector<ModelFile> models = load_ensemble(a.models);
+  DatasetSettings settings = models.front().settings();
   an::SequenceSet data;
   if (!a.mission.empty()) {
     data = load_sequences(ctx, {a.mission}, settings, "");
@@ -608,7 +634,9 @@ void run_predict(const Context& ctx, const PredictArgs& a) {
     data.outputs.push_back(an::Matrix::Zero(rows, static_cast<an::Index>(settings.outputs.size())));
     data.start_s.push_back(0.0);
   }
-  auto predicted = simulate_model(model, data);
+  std::vector<std::vector<an::Matrix>> outputs;
+  for (const auto& m : models) outputs.push_back(simulate_model(m, data));
+  auto predicted = ensemble_mean(std::move(outputs));
   std::ofstream out(a.out, std::ios::binary);
   if (!out) throw Error(a.out + ": cannot write");
   out << "segment,time_s";
@@ -842,7 +870,12 @@ void register_model_commands(CLI::App& app, Context& ctx) {
       "eval",
       "Evaluate a model on a mission beside the hold, training-mean and ARX baselines: RMSE, "
       "NRMSE, fit %, max error per output (docs/evaluation.md)");
-  eval->add_option("--model", e.model, "Model file")->required();
+  eval->add_option("--model", e.models,
+                   "Model file; repeat it for an ensemble: the mean of the models' outputs in "
+                   "physical units (same channels and dataset settings; baselines from the first)")
+      ->required()
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   eval->add_option("--mission", e.missions, "Test mission (repeatable)")->required();
   eval->add_option("--dataset", e.dataset, "Use this stored dataset of the mission");
   eval->add_option("--mode", e.mode,
@@ -868,7 +901,13 @@ void register_model_commands(CLI::App& app, Context& ctx) {
   static PredictArgs p;
   auto* predict = app.add_subcommand(
       "predict", "Drive the model with control inputs alone (a simulator of the vehicle)");
-  predict->add_option("--model", p.model, "Model file")->required();
+  predict
+      ->add_option("--model", p.models,
+                   "Model file; repeat it for an ensemble: the mean of the models' outputs "
+                   "(same channels and dataset settings)")
+      ->required()
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   auto* pm = predict->add_option("--mission", p.mission, "Take the controls of this mission");
   auto* pc = predict->add_option("--controls", p.controls,
                                  "CSV with a header naming the model's inputs, one row per sample");
