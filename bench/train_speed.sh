@@ -14,15 +14,17 @@ if [[ ! -x "$anemone" ]]; then
   exit 1
 fi
 results="$(mktemp)"
-trap 'rm -f "$results"' EXIT
+trap 'rm -f "$results" "$results.json"' EXIT
 echo "load before: $(cut -d' ' -f1-3 /proc/loadavg)" >&2
 for ((r = 1; r <= rounds; ++r)); do
   for hidden in 32 8; do
     for threads in 1 2; do
+      # The JSON goes to a file and is read afterwards: a reader started in a pipe would run on
+      # the second core while the two-thread case needs it.
       "$anemone" bench train --hidden "$hidden" --P 2 --Q 2 --samples 100000 --epochs 20 \
-        --threads "$threads" --json 2>/dev/null |
-        python3 -c 'import json, sys; d = json.load(sys.stdin); print(d["hidden"], d["threads"], d["seconds_per_epoch"], d["min_epoch_s"], d["kernels"])' \
-          >>"$results"
+        --threads "$threads" --json >"$results.json" 2>/dev/null
+      python3 -c 'import json, sys; d = json.load(open(sys.argv[1])); print(d["hidden"], d["threads"], d["seconds_per_epoch"], d["min_epoch_s"], d["kernels"])' \
+        "$results.json" >>"$results"
     done
   done
 done

@@ -4,6 +4,7 @@
 // task order afterwards, so results do not depend on the number of workers.
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <exception>
 #include <functional>
@@ -16,8 +17,9 @@
 namespace anemone::analysis::detail {
 
 // `workers` - 1 threads that live as long as the pool. A training's batches take a millisecond
-// or less, so both waits spin briefly (kSpin polls, some 50 microseconds) before they sleep: waking
-// a sleeping thread costs tens of microseconds on a virtual machine, a measurable share of a batch.
+// or less, so both waits spin (up to kSpin) before they sleep: waking a sleeping thread costs
+// tens to hundreds of microseconds on a virtual machine whose idle vCPU has halted; with waits
+// that slept after a few microseconds the second thread gained nothing (bench/RESULTS.md).
 // Worker 0 is the calling thread. One run() at a time; run() is not reentrant.
 class WorkerPool {
  public:
@@ -70,16 +72,22 @@ class WorkerPool {
   }
 
  private:
-  static constexpr int kSpin = 2000;
+  // How long a wait polls before it sleeps. Long enough to span the caller's serial work between
+  // two batches (the reduction, the optimizer step: tens of microseconds), so that workers do
+  // not sleep within a training; short enough not to matter when a pool sits idle.
+  static constexpr std::chrono::microseconds kSpin{1000};
 
-  // Polls `ready` up to kSpin times; true when it became true.
+  // Polls `ready` for up to kSpin; true when it became true.
   template <typename Ready>
   static bool spin(Ready ready) {
-    for (int i = 0; i < kSpin; ++i) {
-      if (ready()) return true;
-      __builtin_ia32_pause();
+    const auto until = std::chrono::steady_clock::now() + kSpin;
+    for (;;) {
+      for (int i = 0; i < 64; ++i) {
+        if (ready()) return true;
+        __builtin_ia32_pause();
+      }
+      if (std::chrono::steady_clock::now() >= until) return ready();
     }
-    return ready();
   }
 
   void share(int w) {
