@@ -330,7 +330,8 @@ std::string_view kernel_build() { return simd::use_avx512() ? "avx512" : "generi
 double* Workspace::Buffer::reserve(std::size_t n) {
   if (n > capacity_) {
     // Whole cache lines, so that a kernel's 8-wide loads of the last block stay inside.
-    const std::size_t bytes = (n * sizeof(double) + 63) / 64 * 64;
+    // (At least one line: aligned_alloc of 0 bytes may return null.)
+    const std::size_t bytes = std::max<std::size_t>(64, (n * sizeof(double) + 63) / 64 * 64);
     auto* p = static_cast<double*>(std::aligned_alloc(64, bytes));
     if (!p) throw std::bad_alloc();
     data_.reset(p);

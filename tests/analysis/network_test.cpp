@@ -252,3 +252,20 @@ TEST_CASE("ANEMONE_SIMD=generic selects the portable kernels, otherwise the CPU 
     REQUIRE(kernel_build() == (__builtin_cpu_supports("avx512f") ? "avx512" : "generic"));
   }
 }
+
+TEST_CASE("an empty input gives an empty output and leaves a carried state as it was",
+          "[analysis][network]") {
+  Random random(9);
+  DynamicNetwork net(make_network_spec(ArchitectureOptions{}));
+  net.initialize(random);
+  NetworkState state = net.zero_state();
+  net.simulate(Matrix::Constant(7, 3, 0.5), &state);
+  const NetworkState before = state;
+  const Matrix out = net.simulate(Matrix(0, 3), &state);
+  CHECK(out.rows() == 0);
+  CHECK(out.cols() == 2);
+  for (std::size_t l = 0; l < state.layers.size(); ++l) {
+    CHECK(state.layers[l].phi == before.layers[l].phi);
+    CHECK(state.layers[l].gamma == before.layers[l].gamma);
+  }
+}
