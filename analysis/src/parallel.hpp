@@ -1,7 +1,10 @@
 #pragma once
-// A fixed assignment of tasks to threads, the basis of the trainers' determinism: task i always
-// runs on worker i % workers and writes only its own result slot; callers reduce the slots in
-// task order afterwards, so results do not depend on the number of workers.
+// Tasks shared among threads, the basis of the trainers' determinism: task i writes only its own
+// result slot and computes the same whichever worker runs it (a worker's workspace is scratch);
+// callers reduce the slots in task order afterwards, so results do not depend on the number of
+// workers or on which worker ran what. Workers take the next task from a shared counter, so a
+// worker slowed down (by an interrupt, another process) takes fewer tasks instead of holding up
+// the batch.
 
 #include <atomic>
 #include <chrono>
@@ -40,8 +43,9 @@ class WorkerPool {
 
   int workers() const { return workers_; }
 
-  // Runs task(i, worker) for i in [0, n), task i on worker i % min(workers, n). Rethrows the
-  // first exception (in worker order) after every task has finished.
+  // Runs task(i, worker) for i in [0, n) on min(workers, n) workers, each task once, on whichever
+  // worker takes it first. Rethrows the first exception (in worker order) after every task has
+  // finished (a worker stops taking tasks after its first exception).
   void run(Index n, const std::function<void(Index, int)>& task) {
     const int used = static_cast<int>(std::min<Index>(workers_, n));
     if (used <= 1) {
@@ -51,6 +55,7 @@ class WorkerPool {
     task_ = &task;
     n_ = n;
     used_ = used;
+    next_.store(0);
     pending_.store(used - 1);
     {
       std::lock_guard lock(mutex_);
@@ -92,7 +97,7 @@ class WorkerPool {
 
   void share(int w) {
     try {
-      for (Index i = w; i < n_; i += used_) (*task_)(i, w);
+      for (Index i = next_.fetch_add(1); i < n_; i = next_.fetch_add(1)) (*task_)(i, w);
     } catch (...) {
       errors_[static_cast<std::size_t>(w)] = std::current_exception();
     }
@@ -129,6 +134,7 @@ class WorkerPool {
   const std::function<void(Index, int)>* task_ = nullptr;
   Index n_ = 0;
   int used_ = 0;
+  std::atomic<Index> next_{0};  // the next task to take
   std::atomic<int> pending_{0};
   std::atomic<unsigned long> generation_{0};
   std::atomic<bool> stop_{false};
