@@ -125,6 +125,26 @@ TEST_CASE("the BPTT gradient matches central finite differences on random networ
   }
 }
 
+TEST_CASE("the BPTT gradient is exact for layers wider than one 8-neuron block",
+          "[analysis][gradient]") {
+  // Several 8-lane blocks per layer, 10 inputs (tiles of 8 plus a remainder, 4-way partial
+  // sums) and a 9-neuron layer feeding a 12-neuron one (two input blocks in W^T phibar).
+  for (auto [P, Q] : {std::pair{2, 2}, std::pair{3, 1}}) {
+    Case c;
+    c.arch.inputs = 10;
+    c.arch.outputs = 2;
+    c.arch.hidden = {9, 12};
+    c.arch.input_layer = P == 2 ? InputLayer::Dynamic : InputLayer::Pass;
+    c.arch.P = P;
+    c.arch.Q = Q;
+    c.loss.warmup = 4;
+    double gnorm = 0.0;
+    INFO("P=" << P << " Q=" << Q);
+    CHECK(relative_error(c, 50 + P, &gnorm) <= kGradientTolerance);
+    CHECK(gnorm > 1e-3);
+  }
+}
+
 TEST_CASE("the anchored-window loss gradient includes the anchor term", "[analysis][gradient]") {
   Case c;
   c.arch.inputs = 2;

@@ -72,6 +72,30 @@ TEST_CASE("the layer-vectorized forward pass equals a neuron-by-neuron evaluatio
   CHECK((y - expected).cwiseAbs().maxCoeff() <= 1e-13);
 }
 
+TEST_CASE("layers wider than one 8-neuron block and with more than 8 inputs match the oracle",
+          "[analysis][network]") {
+  // Multi-block layers (13, 17 neurons), inputs in 4-way partial sums and 8-input tiles with a
+  // remainder (11 inputs, then 13 and 17), a single-input layer of 11, every compiled order
+  // specialization and the runtime path.
+  for (auto [P, Q] :
+       {std::pair{2, 2}, std::pair{1, 1}, std::pair{0, 0}, std::pair{3, 3}, std::pair{4, 2}}) {
+    Random random(40 + P + Q);
+    ArchitectureOptions arch;
+    arch.inputs = 11;
+    arch.outputs = 3;
+    arch.hidden = {13, 17};
+    arch.input_layer = InputLayer::Dynamic;
+    arch.P = P;
+    arch.Q = Q;
+    arch.output_activation = Activation::Tanh;
+    DynamicNetwork net(make_network_spec(arch));
+    net.initialize(random);
+    const Matrix u = random_inputs(random, 40, 11);
+    INFO("P=" << P << " Q=" << Q);
+    CHECK((net.simulate(u) - reference_forward(net, u)).cwiseAbs().maxCoeff() <= 1e-12);
+  }
+}
+
 TEST_CASE("a run split in two calls with a carried state equals one call over the whole run",
           "[analysis][network]") {
   Random random(3);
