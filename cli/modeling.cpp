@@ -26,6 +26,12 @@ std::vector<std::string> split_list(const std::string& text) {
   return out;
 }
 
+std::string join_list(const std::vector<std::string>& items) {
+  std::string text;
+  for (const auto& item : items) text += (text.empty() ? "" : ",") + item;
+  return text;
+}
+
 double parse_horizon(const std::string& text) {
   if (text == "inf" || text == "infinity") return std::numeric_limits<double>::infinity();
   auto value = parse_double(text);
@@ -155,9 +161,7 @@ ModelFile load_model_file(const std::string& path) {
 namespace {
 
 std::string list_text(const std::vector<std::string>& items) {
-  std::string text;
-  for (const auto& item : items) text += (text.empty() ? "" : ",") + item;
-  return "'" + text + "'";
+  return "'" + join_list(items) + "'";
 }
 
 std::string clocks_text(const std::map<std::string, std::string>& clocks) {

@@ -37,6 +37,8 @@ struct DatasetSettings {
 
 // Splits "a,b,c" (empty items dropped).
 std::vector<std::string> split_list(const std::string& text);
+// "a,b,c" from its items (the inverse of split_list for non-empty items).
+std::string join_list(const std::vector<std::string>& items);
 // "inf" (or "infinity") -> infinity; otherwise a positive number of seconds; Error otherwise.
 double parse_horizon(const std::string& text);
 

@@ -184,9 +184,7 @@ void check_shapes(const DynamicNetwork& network, const std::vector<Sequence>& da
 
 double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>& sequences,
                      Index warmup, Index horizon, int threads) {
-  check_shapes(network, sequences);
-  Evaluator evaluator(network, detail::resolve_threads(threads));
-  return evaluator.sequences(sequences, LossSpec{warmup, horizon}, nullptr);
+  return sequence_loss(network, sequences, LossSpec{warmup, horizon}, threads);
 }
 
 double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>& sequences,

@@ -346,8 +346,8 @@ namespace {
 
 using simd::padded;
 
-// Copies the parameters of L into ws's packed arrays (zero padding) and describes them.
-simd::LayerParams pack(const Layer& L, int in_stride, Workspace::Layer& S) {
+// The kernels' view of layer L whose packed parameters are in S (written by pack()).
+simd::LayerParams describe(const Layer& L, int in_stride, const Workspace::Layer& S) {
   simd::LayerParams p;
   p.n = L.spec.neurons;
   p.stride = padded(p.n);
@@ -357,25 +357,34 @@ simd::LayerParams pack(const Layer& L, int in_stride, Workspace::Layer& S) {
   p.Q = L.spec.Q;
   p.single_input = L.spec.single_input;
   p.tanh = L.spec.activation == Activation::Tanh;
-  const Index n = p.n, s = p.stride;
+  p.W = S.W.data();
+  p.WT = p.single_input ? nullptr : S.WT.data();
+  p.c = S.c.data();
+  p.B = S.B.data();
+  p.A = S.A.data();
+  p.g = S.g.data();
+  return p;
+}
+
+// Copies the parameters of L into S's packed arrays (zero padding) and describes them.
+simd::LayerParams pack(const Layer& L, int in_stride, Workspace::Layer& S) {
+  const Index n = L.spec.neurons, s = padded(L.spec.neurons);
   auto column = [&](Workspace::Buffer& buffer, Index cols, auto&& value) {
     double* d = buffer.reserve(static_cast<std::size_t>(std::max<Index>(cols, 1) * s));
     for (Index c = 0; c < cols; ++c)
       for (Index j = 0; j < s; ++j) d[c * s + j] = j < n ? value(j, c) : 0.0;
-    return d;
   };
-  p.W = column(S.W, L.W.cols(), [&](Index j, Index c) { return L.W(j, c); });
-  if (!p.single_input) {
+  column(S.W, L.W.cols(), [&](Index j, Index c) { return L.W(j, c); });
+  if (!L.spec.single_input) {
     double* wt = S.WT.reserve(static_cast<std::size_t>(n * in_stride));
     for (Index j = 0; j < n; ++j)
-      for (Index i = 0; i < in_stride; ++i) wt[j * in_stride + i] = i < p.m ? L.W(j, i) : 0.0;
-    p.WT = wt;
+      for (Index i = 0; i < in_stride; ++i) wt[j * in_stride + i] = i < L.inputs ? L.W(j, i) : 0.0;
   }
-  p.c = column(S.c, 1, [&](Index j, Index) { return L.c[j]; });
-  p.B = column(S.B, p.Q + 1, [&](Index j, Index c) { return L.B(j, c); });
-  p.A = column(S.A, p.P, [&](Index j, Index c) { return L.A(j, c); });
-  p.g = column(S.g, 1, [&](Index j, Index) { return L.g[j]; });
-  return p;
+  column(S.c, 1, [&](Index j, Index) { return L.c[j]; });
+  column(S.B, L.spec.Q + 1, [&](Index j, Index c) { return L.B(j, c); });
+  column(S.A, L.spec.P, [&](Index j, Index c) { return L.A(j, c); });
+  column(S.g, 1, [&](Index j, Index) { return L.g[j]; });
+  return describe(L, in_stride, S);
 }
 
 }  // namespace
@@ -471,14 +480,15 @@ Matrix DynamicNetwork::simulate(const ConstMatrixRef& inputs, Workspace& ws,
     local = zero_state();
     carried = &local;
   }
-  for (Index k0 = 0; k0 < T || k0 == 0; k0 += kBlock) {
+  Index k0 = 0;
+  do {  // at least once, so that an empty run still reports its state
     const Index n = std::min(kBlock, T - k0);
     load_inputs(inputs.middleRows(k0, n), ws);
     forward(ws, n, carried);
     if (carried) save_state(layers_, ws, n, *carried);
     read_outputs(ws, layers_.back(), n, out.middleRows(k0, n));
-    if (n <= 0) break;
-  }
+    k0 += n;
+  } while (k0 < T);
   return out;
 }
 
@@ -511,26 +521,12 @@ double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
   Index count = 0;
   const Index H = loss.horizon > 0 ? loss.horizon : T;
   const bool anchored = loss.horizon > 0;
-  if (anchored && loss.anchor_stride > 0) {
-    // A window from every anchor_stride-th sample, the windows overlapping.
-    for (Index k0 = loss.warmup; k0 < T; k0 += loss.anchor_stride) {
-      const Index k1 = std::min(T, k0 + H);
-      for (Index k = k0; k < k1; ++k) {
-        double squared = 0.0;
-        for (Index j = 0; j < ny; ++j) {
-          const double r = (y[k * sy + j] - targets(k, j)) - (y[k0 * sy + j] - targets(k0, j));
-          squared += r * r;
-          if (need_gradient) {
-            ybar[k * sy + j] += r;
-            ybar[k0 * sy + j] -= r;
-          }
-        }
-        J += 0.5 * squared;
-        ++count;
-      }
-    }
-  }
-  for (Index k0 = 0; k0 < T && !(anchored && loss.anchor_stride > 0); k0 += H) {
+  // Anchors: consecutive windows from sample 0 (eval's protocol, and one window of T samples
+  // without a horizon), or with anchor_stride a window from every anchor_stride-th sample from
+  // the warm-up on, the windows overlapping.
+  const bool every = anchored && loss.anchor_stride > 0;
+  const Index first = every ? loss.warmup : 0, step = every ? loss.anchor_stride : H;
+  for (Index k0 = first; k0 < T; k0 += step) {
     const Index k1 = std::min(T, k0 + H);
     for (Index k = std::max(k0, loss.warmup); k < k1; ++k) {
       double squared = 0.0;
@@ -557,7 +553,7 @@ double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
     const Offsets& o = offsets_[l];
     Workspace::Layer& S = ws.layers[l];
     const int in_stride = l == 0 ? padded(spec_.inputs) : padded(layers_[l - 1].spec.neurons);
-    const simd::LayerParams p = pack(L, in_stride, S);
+    const simd::LayerParams p = describe(L, in_stride, S);  // packed by forward()
     const Index n = p.n, s = p.stride, P = p.P, Q = p.Q, D = std::max(P, Q);
     const double* X = l == 0 ? ws.input.data() : ws.layers[l - 1].y.data();
     double* prev_ybar =

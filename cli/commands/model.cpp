@@ -177,11 +177,9 @@ an::NetworkSpec parse_layers(const std::string& text, const std::vector<std::str
   }
   const int n_out = spec.outputs();
   if (n_out != static_cast<int>(outputs.size())) {
-    std::string names;
-    for (const auto& n : outputs) names += (names.empty() ? "" : ",") + n;
     throw Error("--layers: the last layer (the output layer) has " + std::to_string(n_out) +
                 " neuron(s) but there are " + std::to_string(outputs.size()) +
-                " output channel(s) (" + names + "): it needs one neuron per output");
+                " output channel(s) (" + join_list(outputs) + "): it needs one neuron per output");
   }
   try {
     spec.Validate();
