@@ -14,6 +14,7 @@ namespace {
 struct PlotArgs {
   std::string mission;
   std::string dataset;
+  bool raw = false;
   std::vector<std::string> channels;
   std::string out;
 };
@@ -26,6 +27,21 @@ void run_plot(const Context& ctx, const PlotArgs& a) {
   auto db = ctx.open_existing_db();
   logger::MissionStore store(db);
   const auto mission = store.get_mission(a.mission);
+  auto write = [&](const reports::Figure& figure) {
+    const std::string bytes = ext == ".png"   ? reports::render_png(figure)
+                              : ext == ".svg" ? reports::render_svg(figure)
+                                              : reports::render_pdf(figure);
+    std::ofstream out(a.out, std::ios::binary);
+    out << bytes;
+    if (!out) throw Error(a.out + ": write failed");
+  };
+  if (a.raw) {
+    const reports::Figure figure = reports::raw_figure(store, mission, a.channels);
+    write(figure);
+    ctx.log("plot: " + std::to_string(figure.panels.size()) + " raw channel(s) of mission " +
+            a.mission + " in " + a.out);
+    return;
+  }
   logger::Dataset dataset;
   try {
     dataset = logger::load_dataset(store, mission, a.dataset);
@@ -34,12 +50,7 @@ void run_plot(const Context& ctx, const PlotArgs& a) {
                 a.mission + " --rate HZ)");
   }
   const reports::Figure figure = reports::dataset_figure(dataset, a.channels);
-  const std::string bytes = ext == ".png"   ? reports::render_png(figure)
-                            : ext == ".svg" ? reports::render_svg(figure)
-                                            : reports::render_pdf(figure);
-  std::ofstream out(a.out, std::ios::binary);
-  out << bytes;
-  if (!out) throw Error(a.out + ": write failed");
+  write(figure);
   ctx.log("plot: " + std::to_string(figure.panels.size()) + " channel(s) of mission " + a.mission +
           " (dataset " + dataset.hash.substr(0, 12) + ") in " + a.out);
 }
@@ -50,9 +61,14 @@ void register_plot(CLI::App& app, Context& ctx) {
       "plot",
       "Quick look at one mission: its synchronized channels on a shared time axis, one panel per "
       "channel, gaps and segment cuts as breaks, to PNG, SVG or PDF (the latest dataset of the "
-      "mission unless --dataset)");
+      "mission unless --dataset; the raw samples as stored with --raw)");
   cmd->add_option("--mission", args.mission, "Mission to plot")->required();
-  cmd->add_option("--dataset", args.dataset, "Stored dataset (hash or prefix); default: latest");
+  auto* dataset = cmd->add_option("--dataset", args.dataset,
+                                  "Stored dataset (hash or prefix); default: latest");
+  cmd->add_flag("--raw", args.raw,
+                "The raw samples of every stream as stored (receive time, no resampling; "
+                "recorded gaps and holes as breaks) instead of a synchronized dataset")
+      ->excludes(dataset);
   cmd->add_option("--channels", args.channels,
                   "Channels, comma-separated (CHANNEL or STREAM.CHANNEL); default: all")
       ->delimiter(',')

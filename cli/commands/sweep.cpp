@@ -14,6 +14,7 @@
 #include "anemone/analysis/workload.hpp"
 #include "anemone/logger/recorder.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/sweeps/results.hpp"
 #include "anemone/sweeps/runner.hpp"
 #include "commands.hpp"
 
@@ -27,15 +28,8 @@ nlohmann::json counts_json(const sw::TrialCounts& c) {
   return {{"pending", c.pending}, {"running", c.running}, {"done", c.done}, {"failed", c.failed}};
 }
 
-std::string configuration_label(const nlohmann::json& configuration,
-                                const std::vector<sw::GridAxis>& grid) {
-  std::string text;
-  for (const auto& axis : grid) {
-    text += (text.empty() ? "" : " ") + axis.option + "=" +
-            configuration.value(axis.option, std::string("?"));
-  }
-  return text.empty() ? std::string("(fixed)") : text;
-}
+using sw::configuration_label;
+using sw::rank_value;
 
 // ---- plan ------------------------------------------------------------------------------------
 
@@ -315,90 +309,20 @@ struct ResultsArgs {
   std::string csv;
 };
 
-double rank_value(const nlohmann::json& metrics, const sw::RankBy& rank) {
-  const auto& h = metrics.value(rank.horizon, nlohmann::json::object());
-  double sum = 0;
-  int n = 0;
-  for (const auto& [channel, m] : h.items()) {
-    if (!m[rank.metric].is_number()) return std::nan("");
-    sum += m[rank.metric].get<double>();
-    ++n;
-  }
-  return n ? sum / n : std::nan("");
-}
-
-// per_mission sweeps: for the best configuration of each mission (by rank_by over that
-// mission's folds), its score on every mission: on its own, the cross-validated mean; on each
-// other, the mean over its fold models (each trained on k-1 blocks of its mission) evaluated on
-// the whole other mission, by the same measure. Computed from the stored models, never retrained.
-nlohmann::json transfer_table(schema::Database& db, sw::TrialStore& store,
-                              const sw::SweepRecord& sweep, const sw::SweepSpec& spec,
-                              const std::vector<sw::TrialRecord>& trials) {
-  nlohmann::json table = nlohmann::json::array();
-  if (!spec.per_mission) return table;
-  logger::MissionStore missions(db);
-  const bool higher_better = spec.rank_by.metric == "fit_pct";
-  for (const auto& group : spec.missions) {
-    std::map<std::string, std::vector<const sw::TrialRecord*>> by_config;
-    for (const auto& t : trials) {
-      if (t.state != "done" || t.fold.value("group", "") != group) continue;
-      nlohmann::json config = t.configuration;
-      config.erase("seed");
-      by_config[config.dump()].push_back(&t);
-    }
-    std::string best;
-    double best_value = std::nan("");
-    for (const auto& [config, list] : by_config) {
-      double sum = 0;
-      for (const auto* t : list) sum += rank_value(t->result["metrics"], spec.rank_by);
-      const double v = sum / static_cast<double>(list.size());
-      if (std::isnan(best_value) || (higher_better ? v > best_value : v < best_value)) {
-        best_value = v;
-        best = config;
-      }
-    }
-    if (best.empty()) continue;
-    nlohmann::json scores = nlohmann::json::object();
-    for (const auto& other : spec.missions) {
-      if (other == group) {
-        scores[other] = best_value;
-        continue;
-      }
-      double sum = 0;
-      int n = 0;
-      std::optional<an::SequenceSet> data;  // one stored dataset serves every fold model
-      for (const auto* t : by_config[best]) {
-        const an::ModelFile model =
-            an::model_file_from_bytes(store.model(t->key), "trial " + t->key.substr(0, 12));
-        if (!data) {
-          data = an::load_sequences(missions, {other}, model.dataset,
-                                    sweep.datasets.value(other, std::string()));
-        }
-        const auto output = an::model_output({model}, *data, an::EvalMode::Simulation);
-        const auto report = an::evaluate_output(
-            model, *data, output, an::parse_horizon(spec.rank_by.horizon), spec.warmup_s);
-        const auto j = nlohmann::json::parse(an::report_to_json(report));
-        nlohmann::json metrics = {{spec.rank_by.horizon, j["outputs"]}};
-        sum += rank_value(metrics, spec.rank_by);
-        ++n;
-      }
-      scores[other] = sum / n;
-    }
-    table.push_back({{"mission", group},
-                     {"configuration", nlohmann::json::parse(best)},
-                     {"label", configuration_label(nlohmann::json::parse(best), spec.grid)},
-                     {"scores", scores}});
-  }
-  return table;
-}
-
 void run_results(const Context& ctx, const ResultsArgs& a) {
   auto db = ctx.open_existing_db();
   sw::TrialStore store(db);
   const sw::SweepRecord sweep = store.get_sweep(a.id);
   const sw::SweepSpec spec = sw::stored_spec(sweep);
   const auto trials = store.trials(sweep.id);
-  const nlohmann::json transfer = transfer_table(db, store, sweep, spec, trials);
+  // per_mission sweeps: each mission's best configuration on every mission (sweeps/results.hpp).
+  nlohmann::json transfer = nlohmann::json::array();
+  for (const auto& row : sw::transfer_table(db, store, sweep, spec, trials)) {
+    transfer.push_back({{"mission", row.trained_on},
+                        {"configuration", row.configuration},
+                        {"label", row.label},
+                        {"scores", row.scores}});
+  }
 
   nlohmann::json list = nlohmann::json::array();
   std::map<int, nlohmann::json> baselines;  // per fold, from its first done trial

@@ -226,13 +226,19 @@ double legend(QPainter* painter, const std::vector<LegendItem>& items, QPointF o
 
 void draw_title(QPainter& painter, const std::string& title, QRectF& area) {
   if (title.empty()) return;
-  const QFont font = report_font(kTitleFont, true);
+  // A title wider than its panel is set smaller (down to 6 pt), then elided, never clipped.
+  QFont font = report_font(kTitleFont, true);
+  for (int size = kTitleFont - 1;
+       size >= 6 && QFontMetricsF(font).horizontalAdvance(qs(title)) > area.width(); --size)
+    font = report_font(size, true);
   const QFontMetricsF metrics(font);
+  const QFontMetricsF full(report_font(kTitleFont, true));
   painter.setFont(font);
   painter.setPen(Qt::black);
-  painter.drawText(QRectF(area.left(), area.top(), area.width(), metrics.height()),
-                   Qt::AlignHCenter | Qt::AlignVCenter, qs(title));
-  area.setTop(area.top() + metrics.height() + 2.0);
+  painter.drawText(QRectF(area.left(), area.top(), area.width(), full.height()),
+                   Qt::AlignHCenter | Qt::AlignVCenter,
+                   metrics.elidedText(qs(title), Qt::ElideRight, area.width()));
+  area.setTop(area.top() + full.height() + 2.0);
 }
 
 double widest(const std::vector<std::string>& labels, const QFontMetricsF& metrics) {
@@ -350,18 +356,31 @@ double draw_xy(QPainter* painter, const XYPlot& plot, QRectF area, double min_le
   // Reference lines, then the data (all inside the frame by construction of the ticks).
   painter->setRenderHint(QPainter::Antialiasing, true);
   painter->setFont(tick_font);
+  // Labels at the right end, above their line (below it along the top of the frame); a label
+  // that would overlap one already placed moves left of it, so close lines keep both readable.
+  std::vector<QRectF> placed;
   for (const auto& ref : plot.references) {
     if (!std::isfinite(ref.value)) continue;
     const double y = py(ref.value);
     painter->setPen(reference_pen());
     painter->drawLine(QPointF(frame.left(), y), QPointF(frame.right(), y));
     if (ref.label.empty()) continue;
-    // Above the line, or below it when the line runs along the top of the frame.
     const double h = tick_metrics.height();
+    const double w = tick_metrics.horizontalAdvance(qs(ref.label)) + 2.0;
     const double label_top = y - h - 1.0 < frame.top() ? y + 1.0 : y - h - 1.0;
+    QRectF box(frame.right() - 3.0 - w, label_top, w, h);
+    for (bool moved = true; moved;) {
+      moved = false;
+      for (const auto& other : placed) {
+        if (box.intersects(other)) {
+          box.moveRight(other.left() - 6.0);
+          moved = true;
+        }
+      }
+    }
+    placed.push_back(box);
     painter->setPen(QColor(70, 70, 70));
-    painter->drawText(QRectF(frame.left() + 3.0, label_top, frame.width() - 6.0, h),
-                      Qt::AlignRight | Qt::AlignVCenter, qs(ref.label));
+    painter->drawText(box, Qt::AlignRight | Qt::AlignVCenter, qs(ref.label));
   }
   for (std::size_t i = 0; i < plot.series.size(); ++i) {
     const Series& s = plot.series[i];
@@ -439,6 +458,8 @@ void draw_heatmap(QPainter& painter, const Heatmap& map, QRectF area) {
       if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
     }
   }
+  if (lo <= hi && map.scale_min) lo = std::min(lo, *map.scale_min);
+  if (lo <= hi && map.scale_max) hi = std::max(hi, *map.scale_max);
   const bool any = lo <= hi;
   const std::string lo_text = any ? format_fixed(lo, map.digits) : "n/a";
   const std::string hi_text = any ? format_fixed(hi, map.digits) : "n/a";

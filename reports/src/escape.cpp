@@ -33,10 +33,43 @@ std::string escape_html(std::string_view text) {
   return out;
 }
 
+namespace {
+
+// The non-ASCII characters the reports write themselves, as commands that need no package and
+// no font encoding (a fragment compiles in a document without fontenc or inputenc options).
+struct LatexSymbol {
+  std::string_view utf8;
+  std::string_view latex;
+};
+constexpr LatexSymbol kLatexSymbols[] = {
+    {"\u2212", "\\ensuremath{-}"},       {"\u00b1", "\\ensuremath{\\pm}"},
+    {"\u00d7", "\\ensuremath{\\times}"}, {"\u221a", "\\ensuremath{\\surd}"},
+    {"\u2264", "\\ensuremath{\\le}"},    {"\u2265", "\\ensuremath{\\ge}"},
+    {"\u2014", "\\textemdash{}"},        {"\u2013", "\\textendash{}"},
+    {"\u2020", "\\textdagger{}"},        {"\u00b0", "\\ensuremath{^\\circ}"},
+    {"\u00b5", "\\ensuremath{\\mu}"},    {"\u03bc", "\\ensuremath{\\mu}"},
+};
+
+}  // namespace
+
 std::string escape_latex(std::string_view text) {
   std::string out;
   out.reserve(text.size());
-  for (char c : text) {
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (static_cast<unsigned char>(c) >= 0x80) {
+      bool replaced = false;
+      for (const auto& symbol : kLatexSymbols) {
+        if (text.substr(i, symbol.utf8.size()) == symbol.utf8) {
+          out += symbol.latex;
+          i += symbol.utf8.size() - 1;
+          replaced = true;
+          break;
+        }
+      }
+      if (!replaced) out += c;  // other UTF-8 passes through to pdflatex's utf8 input
+      continue;
+    }
     switch (c) {
       case '\\':
         out += "\\textbackslash{}";

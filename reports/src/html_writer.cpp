@@ -15,7 +15,8 @@ caption{caption-side:top;text-align:left;padding-bottom:.4em}
 thead{border-top:2px solid #000;border-bottom:1px solid #000}tbody{border-bottom:2px solid #000}
 th,td{padding:.15em .6em;vertical-align:bottom}th.group{border-bottom:1px solid #666}
 td.num,th.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
-td.text,th.text{text-align:left}.notes{font-size:.85em;color:#333;margin:0 0 1.2em}
+td.text,th.text{text-align:left}td.text:first-child{white-space:nowrap}
+.wide{overflow-x:auto}.notes{font-size:.85em;color:#333;margin:0 0 1.2em}
 figure{margin:1.2em 0}figure svg{max-width:100%;height:auto}figcaption{font-size:.9em}
 pre{background:#f5f5f5;padding:.6em;overflow-x:auto;font-size:.85em})";
 
@@ -27,7 +28,8 @@ std::string cell_html(const Cell& cell) {
 }
 
 void write_table(std::ostream& out, const Table& table) {
-  out << "<table>\n";
+  // A table wider than the page scrolls on its own (no script), the page keeps its width.
+  out << "<div class=\"wide\">\n<table>\n";
   if (!table.caption.empty()) out << "<caption>" << escape_html(table.caption) << "</caption>\n";
   out << "<thead>\n";
   const auto groups = column_groups(table);
@@ -54,7 +56,7 @@ void write_table(std::ostream& out, const Table& table) {
     }
     out << "</tr>\n";
   }
-  out << "</tbody>\n</table>\n";
+  out << "</tbody>\n</table>\n</div>\n";
   if (!table.notes.empty()) {
     out << "<p class=\"notes\">";
     for (std::size_t i = 0; i < table.notes.size(); ++i)

@@ -11,31 +11,19 @@
 
 namespace anemone::reports {
 
-ModelReportInput load_model_report(logger::MissionStore& store, const ModelReportRequest& request) {
-  if (request.models.empty()) throw Error("a model report needs at least one model file");
-  if (request.horizons_s.empty()) throw Error("a model report needs at least one horizon");
-  const std::vector<analysis::ModelFile> models = analysis::load_ensemble(request.models);
-  const analysis::ModelFile& first = models.front();
-  std::vector<std::string> hashes;
-  const analysis::SequenceSet data =
-      analysis::load_sequences(store, {request.mission}, first.dataset, "", &hashes);
-  if (data.segments() == 0) throw Error("mission '" + request.mission + "' has no samples");
+ModelReportInput model_report_input(const std::vector<analysis::ModelFile>& models,
+                                    const analysis::SequenceSet& data,
+                                    const std::vector<double>& horizons_s,
+                                    std::optional<double> warmup_s) {
+  if (models.empty()) throw Error("a model report needs at least one model");
   const std::vector<analysis::Matrix> output =
       analysis::model_output(models, data, analysis::EvalMode::Simulation);
-
   ModelReportInput input;
-  const std::string name = std::filesystem::path(request.models.front()).filename().string();
-  input.model = models.size() == 1
-                    ? name
-                    : "ensemble of " + format_int(static_cast<std::int64_t>(models.size())) + " (" +
-                          name + ", ...)";
-  input.mission = request.mission;
-  input.title = "Model " + input.model + " on " + request.mission;
   for (const auto& c : data.input_channels) input.inputs.push_back({c.name, c.unit});
   for (const auto& c : data.output_channels) input.outputs.push_back({c.name, c.unit, c.is_angle});
-  for (double horizon : request.horizons_s)
+  for (double horizon : horizons_s)
     input.evaluations.push_back(
-        analysis::evaluate_output(first, data, output, horizon, request.warmup_s));
+        analysis::evaluate_output(models.front(), data, output, horizon, warmup_s));
   for (std::size_t s = 0; s < data.segments(); ++s) {
     SegmentTrace trace;
     const auto rows = data.inputs[s].rows();
@@ -47,6 +35,27 @@ ModelReportInput load_model_report(logger::MissionStore& store, const ModelRepor
     trace.model = output[s];
     input.segments.push_back(std::move(trace));
   }
+  return input;
+}
+
+ModelReportInput load_model_report(logger::MissionStore& store, const ModelReportRequest& request) {
+  if (request.models.empty()) throw Error("a model report needs at least one model file");
+  if (request.horizons_s.empty()) throw Error("a model report needs at least one horizon");
+  const std::vector<analysis::ModelFile> models = analysis::load_ensemble(request.models);
+  const analysis::ModelFile& first = models.front();
+  std::vector<std::string> hashes;
+  const analysis::SequenceSet data =
+      analysis::load_sequences(store, {request.mission}, first.dataset, "", &hashes);
+  if (data.segments() == 0) throw Error("mission '" + request.mission + "' has no samples");
+
+  ModelReportInput input = model_report_input(models, data, request.horizons_s, request.warmup_s);
+  const std::string name = std::filesystem::path(request.models.front()).filename().string();
+  input.model = models.size() == 1
+                    ? name
+                    : "ensemble of " + format_int(static_cast<std::int64_t>(models.size())) + " (" +
+                          name + ", ...)";
+  input.mission = request.mission;
+  input.title = "Model " + input.model + " on " + request.mission;
   if (models.size() > 1) {
     std::string files;
     for (const auto& path : request.models)

@@ -19,11 +19,9 @@
 namespace anemone::reports::detail {
 namespace {
 
-constexpr double kPageWidth = 595.28;  // A4 in points
+constexpr double kPageWidth = 595.28;  // A4 in points, portrait
 constexpr double kPageHeight = 841.89;
 constexpr double kMargin = 56.0;
-constexpr double kContentWidth = kPageWidth - 2 * kMargin;
-constexpr double kBottom = kPageHeight - kMargin;
 constexpr int kResolution = 720;  // device units per inch; drawing is in points
 
 QString qs(const std::string& text) { return QString::fromStdString(text); }
@@ -37,8 +35,14 @@ class Pages {
 
   double y = kMargin;
 
+  double page_width() const { return landscape_ ? kPageHeight : kPageWidth; }
+  double page_height() const { return landscape_ ? kPageWidth : kPageHeight; }
+  double content_width() const { return page_width() - 2 * kMargin; }
+  double bottom() const { return page_height() - kMargin; }
+  bool landscape() const { return landscape_; }
+
   void ensure(double height) {
-    if (y + height > kBottom && y > kMargin) new_page();
+    if (y + height > bottom() && y > kMargin) new_page();
   }
 
   void new_page() {
@@ -48,13 +52,22 @@ class Pages {
     footer();
   }
 
+  // Continues on a new page of the other orientation (a table too wide for a portrait page);
+  // the current page is left as it is.
+  void turn(bool landscape) {
+    if (landscape == landscape_) return;
+    landscape_ = landscape;
+    writer_.setPageOrientation(landscape ? QPageLayout::Landscape : QPageLayout::Portrait);
+    new_page();
+  }
+
   // Word-wrapped text across the content width; returns nothing, advances y.
   void text(const std::string& content, const QFont& font, double space_after,
             int flags = Qt::TextWordWrap) {
     const QFontMetricsF metrics(font);
-    const QRectF bounds =
-        metrics.boundingRect(QRectF(0, 0, kContentWidth, 1e6), flags | Qt::AlignLeft, qs(content));
-    if (bounds.height() > kBottom - kMargin) {
+    const QRectF bounds = metrics.boundingRect(QRectF(0, 0, content_width(), 1e6),
+                                               flags | Qt::AlignLeft, qs(content));
+    if (bounds.height() > bottom() - kMargin) {
       // Taller than a page (a long spec): draw it line by line.
       const QStringList lines = qs(content).split('\n');
       for (const auto& line : lines) text(line.toStdString(), font, 0.0, flags);
@@ -64,7 +77,7 @@ class Pages {
     ensure(bounds.height());
     painter_.setFont(font);
     painter_.setPen(Qt::black);
-    painter_.drawText(QRectF(kMargin, y, kContentWidth, bounds.height() + 1.0),
+    painter_.drawText(QRectF(kMargin, y, content_width(), bounds.height() + 1.0),
                       flags | Qt::AlignLeft | Qt::AlignTop, qs(content));
     y += bounds.height() + space_after;
   }
@@ -75,13 +88,14 @@ class Pages {
   void footer() {
     painter_.setFont(report_font(7));
     painter_.setPen(QColor(90, 90, 90));
-    painter_.drawText(QRectF(kMargin, kPageHeight - kMargin + 16.0, kContentWidth, 12.0),
+    painter_.drawText(QRectF(kMargin, page_height() - kMargin + 16.0, content_width(), 12.0),
                       Qt::AlignHCenter | Qt::AlignTop, qs(format_int(page_)));
   }
 
   QPdfWriter& writer_;
   QPainter& painter_;
   int page_ = 1;
+  bool landscape_ = false;
 };
 
 std::string cell_text(const Cell& cell) {
@@ -90,24 +104,19 @@ std::string cell_text(const Cell& cell) {
   return text;
 }
 
-void draw_table(Pages& pages, const Table& table) {
-  if (!table.caption.empty()) pages.text(table.caption, report_font(9), 4.0);
-  const auto groups = column_groups(table);
-  // Laid out at 8 pt in "table units", headers on two lines (name, then [unit]); a table wider
-  // than the text is drawn scaled down as a whole, so nothing is clipped and columns stay aligned.
-  constexpr int kSize = 8;
-  const QFont regular = report_font(kSize);
-  const QFont bold = report_font(kSize, true);
-  const QFontMetricsF regular_metrics(regular);
-  const QFontMetricsF bold_metrics(bold);
-  auto unit_line = [](const Column& column) {
-    return column.unit.empty() ? std::string() : "[" + column.unit + "]";
-  };
+constexpr int kTableFont = 8;  // pt, before a wide table is scaled down
+
+std::string unit_line(const Column& column) {
+  return column.unit.empty() ? std::string() : "[" + column.unit + "]";
+}
+
+// Each column's width at kTableFont in points (header, unit line and every cell, plus padding).
+std::vector<double> column_widths(const Table& table) {
+  const QFontMetricsF regular_metrics(report_font(kTableFont));
+  const QFontMetricsF bold_metrics(report_font(kTableFont, true));
   std::vector<double> widths(table.columns.size(), 0.0);
-  bool any_unit = false;
   for (std::size_t c = 0; c < table.columns.size(); ++c) {
     const Column& column = table.columns[c];
-    any_unit = any_unit || !column.unit.empty();
     widths[c] = std::max(bold_metrics.horizontalAdvance(qs(column.header)),
                          bold_metrics.horizontalAdvance(qs(unit_line(column))));
     for (const auto& row : table.rows) {
@@ -116,11 +125,35 @@ void draw_table(Pages& pages, const Table& table) {
           widths[c],
           (cell.bold ? bold_metrics : regular_metrics).horizontalAdvance(qs(cell_text(cell))));
     }
-    widths[c] += kSize;  // padding, half on each side
+    widths[c] += kTableFont;  // padding, half on each side
   }
+  return widths;
+}
+
+// A table that a portrait page would shrink below 80 % gets landscape pages of its own (the
+// architecture table of a sweep with three horizons and two outputs), then portrait resumes.
+bool needs_landscape(const Table& table) {
+  double total = 0.0;
+  for (double w : column_widths(table)) total += w;
+  return total * 0.8 > kPageWidth - 2 * kMargin;
+}
+
+void draw_table(Pages& pages, const Table& table) {
+  const auto groups = column_groups(table);
+  // Laid out at 8 pt in "table units", headers on two lines (name, then [unit]); a table wider
+  // than the text is drawn scaled down as a whole, so nothing is clipped and columns stay aligned.
+  constexpr int kSize = kTableFont;
+  const QFont regular = report_font(kSize);
+  const QFont bold = report_font(kSize, true);
+  const QFontMetricsF regular_metrics(regular);
+  const std::vector<double> widths = column_widths(table);
+  bool any_unit = false;
+  for (const auto& column : table.columns) any_unit = any_unit || !column.unit.empty();
   double total = 0.0;
   for (double w : widths) total += w;
-  const double scale = std::min(1.0, kContentWidth / total);
+  if (needs_landscape(table)) pages.turn(true);  // no-op when its section's heading turned it
+  if (!table.caption.empty()) pages.text(table.caption, report_font(9), 4.0);
+  const double scale = std::min(1.0, pages.content_width() / total);
   const double row_height = regular_metrics.height() + 2.0;
   QPainter& painter = pages.painter();
 
@@ -185,7 +218,7 @@ void draw_table(Pages& pages, const Table& table) {
   pages.ensure(row_height * scale * (groups.empty() ? 4 : 5));
   header();
   for (const auto& row : table.rows) {
-    if (pages.y + row_height * scale > kBottom) {
+    if (pages.y + row_height * scale > pages.bottom()) {
       rule(1.0);
       pages.new_page();
       header();
@@ -204,13 +237,14 @@ void draw_table(Pages& pages, const Table& table) {
   rule(1.0);
   for (const auto& note : table.notes) pages.text(note, report_font(7), 1.0);
   pages.y += 10.0;
+  if (pages.landscape()) pages.turn(false);
 }
 
 // A rough height of a block, so that a section heading is never left alone at a page's foot.
-double estimated_height(const Block& block) {
+double estimated_height(const Pages& pages, const Block& block) {
   if (const auto* figure = std::get_if<Figure>(&block)) {
-    const double scale = std::min(1.0, kContentWidth / figure->width_pt);
-    return std::min(figure->height_pt() * scale, kBottom - kMargin - 40.0) + 30.0;
+    const double scale = std::min(1.0, pages.content_width() / figure->width_pt);
+    return std::min(figure->height_pt() * scale, pages.bottom() - kMargin - 40.0) + 30.0;
   }
   if (const auto* table = std::get_if<Table>(&block))
     return std::min(300.0, 12.0 * static_cast<double>(table->rows.size() + 4));
@@ -218,18 +252,18 @@ double estimated_height(const Block& block) {
 }
 
 void draw_figure_block(Pages& pages, const Figure& figure) {
-  const double scale = std::min(
-      {1.0, kContentWidth / figure.width_pt, (kBottom - kMargin - 40.0) / figure.height_pt()});
+  const double scale = std::min({1.0, pages.content_width() / figure.width_pt,
+                                 (pages.bottom() - kMargin - 40.0) / figure.height_pt()});
   const double width = figure.width_pt * scale;
   const double height = figure.height_pt() * scale;
   const QFont caption = report_font(8);
-  const double caption_height =
-      QFontMetricsF(caption)
-          .boundingRect(QRectF(0, 0, kContentWidth, 1e6), Qt::TextWordWrap, qs(figure.caption))
-          .height();
+  const double caption_height = QFontMetricsF(caption)
+                                    .boundingRect(QRectF(0, 0, pages.content_width(), 1e6),
+                                                  Qt::TextWordWrap, qs(figure.caption))
+                                    .height();
   pages.ensure(height + caption_height + 4.0);
   draw_figure(pages.painter(), figure,
-              QRectF(kMargin + (kContentWidth - width) / 2.0, pages.y, width, height));
+              QRectF(kMargin + (pages.content_width() - width) / 2.0, pages.y, width, height));
   pages.y += height + 3.0;
   pages.text(figure.caption, caption, 12.0);
 }
@@ -255,8 +289,13 @@ class PdfWriter final : public Writer {
       Pages pages(writer, painter);
       pages.text(document.title, report_font(16, true), 14.0);
       for (const auto& section : document.sections) {
-        // A heading stays with (the start of) its first block.
-        pages.ensure(24.0 + (section.blocks.empty() ? 0.0 : estimated_height(section.blocks[0])));
+        // A heading stays with (the start of) its first block, on a landscape page with it.
+        if (!section.blocks.empty()) {
+          const auto* first = std::get_if<Table>(&section.blocks.front());
+          if (first && needs_landscape(*first)) pages.turn(true);
+        }
+        pages.ensure(24.0 +
+                     (section.blocks.empty() ? 0.0 : estimated_height(pages, section.blocks[0])));
         pages.text(section.title, report_font(12, true), 6.0);
         for (const auto& block : section.blocks) {
           if (const auto* p = std::get_if<Paragraph>(&block)) {

@@ -151,6 +151,11 @@ Table architecture_table(const SweepReportInput& input,
       table.columns.push_back({"RMSE " + o.name, o.unit, horizon_title(h), true});
     }
   }
+  // The rank score per seed (the ranking) and, beside it, the seed ensemble's.
+  const std::string score_group = metric_name(rank_metric) + ", " + horizon_title(rank_horizon);
+  const bool ensembles = !input.ensembles.empty();
+  table.columns.push_back({"Per seed", metric_unit(rank_metric), score_group, true});
+  if (ensembles) table.columns.push_back({"Ensemble", metric_unit(rank_metric), score_group, true});
   table.columns.push_back({"Training", "s", "", true});
   table.columns.push_back({"Rank", "", "", true});
 
@@ -179,6 +184,31 @@ Table architecture_table(const SweepReportInput& input,
       }
     }
   }
+  // The rank score of each trial and baseline fold, for the score columns.
+  auto trial_scores = [&](const std::vector<const TrialResult*>& trials) {
+    std::vector<double> values;
+    for (const auto* t : trials)
+      values.push_back(rank_score(t->metrics, input, rank_horizon, rank_metric, trial_name(*t)));
+    return mean_std(values);
+  };
+  auto baseline_scores = [&](const std::string& name) {
+    std::vector<double> values;
+    for (const auto& b : input.baselines) {
+      if (b.name == name)
+        values.push_back(rank_score(b.metrics, input, rank_horizon, rank_metric,
+                                    "baseline " + name + " (fold " + format_int(b.fold) + ")"));
+    }
+    return mean_std(values);
+  };
+  std::vector<double> score_values;
+  for (const auto& s : summaries) {
+    score_values.push_back(s.score);
+    score_values.push_back(s.ensemble_score);
+  }
+  // Decimals from the configurations alone: a far-off baseline (training mean at NRMSE 1.1)
+  // must not round 0.509 and 0.515 to the same 0.51.
+  const int score_digits = decimals_for(score_values, 3);
+
   std::vector<int> digits(metric_columns);
   for (std::size_t k = 0; k < metric_columns; ++k)
     digits[k] = k % 2 == 0 ? 1 : decimals_for(column_values[k], 3);
@@ -200,6 +230,13 @@ Table architecture_table(const SweepReportInput& input,
         row.push_back(Cell::mean_std(rmse.mean, rmse.std, digits[k++]));
       }
     }
+    const MeanStd score = trial_scores(trials);
+    row.push_back(Cell::mean_std(score.mean, score.std, score_digits));
+    if (ensembles) {
+      row.push_back(s.ensemble_folds > 0
+                        ? Cell::mean_std(s.ensemble_score, s.ensemble_std, score_digits)
+                        : Cell::label("\u2014"));
+    }
     row.push_back(Cell::number(s.mean_training_s, time_digits));
     row.push_back(Cell::integer(s.rank));
     table.rows.push_back(std::move(row));
@@ -217,6 +254,9 @@ Table architecture_table(const SweepReportInput& input,
         row.push_back(Cell::mean_std(rmse.mean, rmse.std, digits[k++]));
       }
     }
+    const MeanStd score = baseline_scores(name);
+    row.push_back(Cell::mean_std(score.mean, score.std, score_digits));
+    if (ensembles) row.push_back(Cell::label(""));
     row.push_back(Cell::label(""));
     row.push_back(Cell::label(""));
     table.rows.push_back(std::move(row));
@@ -225,14 +265,27 @@ Table architecture_table(const SweepReportInput& input,
   // wins is shown winning); training time over configurations.
   for (std::size_t k = 0; k < metric_columns; ++k)
     bold_best(table, 2 + k, k % 2 == 0 ? Better::Higher : Better::Lower);
+  const Better score_better = higher_is_better(rank_metric) ? Better::Higher : Better::Lower;
+  const std::size_t score_column = 2 + metric_columns;
+  bold_best(table, score_column, score_better);
+  const std::size_t time_column = score_column + (ensembles ? 2 : 1);
   if (!summaries.empty()) {
     std::vector<std::size_t> configuration_rows(summaries.size());
     for (std::size_t r = 0; r < summaries.size(); ++r) configuration_rows[r] = r;
-    bold_best(table, 2 + metric_columns, Better::Lower, configuration_rows);
+    if (ensembles) bold_best(table, score_column + 1, score_better, configuration_rows);
+    bold_best(table, time_column, Better::Lower, configuration_rows);
   }
   table.notes.push_back(
       "Bold: the best value of each column. \u2020: a naive baseline (hold or "
       "training mean) has a lower mean RMSE on at least one output and horizon.");
+  table.notes.push_back(
+      "Per seed: the rank score (" + score_group +
+      ", averaged over outputs) of each trial, mean \u00b1 std over folds and seeds; the "
+      "ranking follows it." +
+      (ensembles ? std::string(" Ensemble: per fold, the mean output of the configuration's "
+                               "seeds' stored models, simulated on the fold's held-out data and "
+                               "scored the same way; mean \u00b1 std over folds.")
+                 : std::string()));
   return table;
 }
 
@@ -313,6 +366,42 @@ Comparison wilcoxon_table(const SweepReportInput& input,
   return result;
 }
 
+// Per-mission sweeps: each mission's best configuration scored on every mission.
+Table transfer_table(const SweepReportInput& input, const std::string& horizon,
+                     const std::string& metric) {
+  Table table;
+  table.id = "transfer";
+  table.caption = "Transfer between missions: the best configuration of each mission (by mean " +
+                  metric_name(metric) + " at " + horizon_title(horizon) +
+                  " over that mission's folds and seeds) scored on every mission, averaged over "
+                  "outputs.";
+  table.columns = {{"Trained on", "", "", false}, {"Configuration", "", "", false}};
+  for (const auto& m : input.transfer_missions)
+    table.columns.push_back({m, metric_unit(metric), "scored on", true});
+  std::vector<double> values;
+  for (const auto& row : input.transfer) {
+    for (const auto& [mission, v] : row.scores) values.push_back(v);
+  }
+  const int digits = decimals_for(values, 3);
+  for (const auto& row : input.transfer) {
+    std::vector<Cell> cells = {Cell::label(row.trained_on), Cell::label(row.configuration)};
+    for (const auto& m : input.transfer_missions) {
+      const auto it = row.scores.find(m);
+      cells.push_back(it == row.scores.end() ? Cell::label("\u2014")
+                                             : Cell::number(it->second, digits));
+    }
+    table.rows.push_back(std::move(cells));
+  }
+  for (std::size_t c = 2; c < table.columns.size(); ++c)
+    bold_best(table, c, higher_is_better(metric) ? Better::Higher : Better::Lower);
+  table.notes.push_back(
+      "On its own mission (the diagonal): the cross-validated mean over that mission's folds "
+      "and seeds. On another mission: the mean over its fold models (each trained on k \u2212 1 "
+      "blocks of its own mission) simulated on the whole other mission. Bold: the best of each "
+      "column. Nothing is retrained.");
+  return table;
+}
+
 Figure heatmap_figure(const std::vector<ConfigurationSummary>& summaries,
                       const SweepReportOptions& options, const std::string& horizon,
                       const std::string& metric, int& left_out) {
@@ -336,7 +425,8 @@ Figure heatmap_figure(const std::vector<ConfigurationSummary>& summaries,
   figure.id = "heatmaps";
   figure.caption = "Mean " + metric_name(metric) + " (" + horizon_title(horizon) +
                    ", averaged over outputs) over the IIR orders P and Q, one panel per hidden "
-                   "size; darker is lower, white cells were not run.";
+                   "size, all on one colour scale; darker is lower (" +
+                   (higher_is_better(metric) ? "worse" : "better") + "), white cells were not run.";
   const auto ps = sorted_values(p_values);
   const auto qs = sorted_values(q_values);
   const auto hs = sorted_values(hidden_values);
@@ -362,6 +452,22 @@ Figure heatmap_figure(const std::vector<ConfigurationSummary>& summaries,
       map.values[r][c] = s.score;
     }
     figure.panels.emplace_back(std::move(map));
+  }
+  // One colour scale for every panel, so that colours compare across hidden sizes.
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  for (const auto& panel : figure.panels) {
+    for (const auto& row : std::get<Heatmap>(panel).values) {
+      for (double v : row) {
+        if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
+      }
+    }
+  }
+  if (lo <= hi) {
+    for (auto& panel : figure.panels) {
+      std::get<Heatmap>(panel).scale_min = lo;
+      std::get<Heatmap>(panel).scale_max = hi;
+    }
   }
   figure.columns = figure.panels.size() > 1 ? 2 : 1;
   figure.panel_height_pt = figure.columns == 2 ? 190.0 : 220.0;
@@ -393,20 +499,38 @@ Figure pareto_figure(const SweepReportInput& input,
     line.y.push_back(scores[i]);
   }
   plot.series.push_back(std::move(line));
+  // A baseline far off the configurations' range would squash them into a strip: it is named
+  // in the caption instead of drawn (farther than twice the range from it, at least 0.5 % of
+  // the value).
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  for (double v : scores) {
+    if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
+  }
+  const double margin = std::max(2.0 * (hi - lo), 0.005 * std::max(std::abs(lo), std::abs(hi)));
+  std::string off_scale;
   for (const auto& name : baseline_names(input)) {
     if (kNaiveBaselines.count(name) == 0 && name != "arx") continue;
     double sum = 0.0;
     for (const auto& o : input.outputs)
       sum += baseline_stat(input, name, horizon, o.name, metric).mean;
     const double value = sum / static_cast<double>(std::max<std::size_t>(1, input.outputs.size()));
-    if (std::isfinite(value)) plot.references.push_back({baseline_title(name), value});
+    if (!std::isfinite(value)) continue;
+    if (lo <= hi && (value < lo - margin || value > hi + margin)) {
+      off_scale += (off_scale.empty() ? "" : ", ") + baseline_title(name) + " " +
+                   format_fixed(value, decimals_for(scores, 3));
+    } else {
+      plot.references.push_back({baseline_title(name), value});
+    }
   }
   Figure figure;
   figure.id = "pareto";
-  figure.caption = "Mean " + metric_name(metric) + " at " + horizon_title(horizon) +
-                   " against the parameter count of each configuration; the line joins the "
-                   "Pareto front (no other configuration is both smaller and more accurate); "
-                   "dashed lines: the baselines' scores.";
+  figure.caption =
+      "Mean " + metric_name(metric) + " at " + horizon_title(horizon) +
+      " against the parameter count of each configuration; the line joins the "
+      "Pareto front (no other configuration is both smaller and more accurate); "
+      "dashed lines: the baselines' scores" +
+      (off_scale.empty() ? std::string(".") : "; off the scale and not drawn: " + off_scale + ".");
   figure.panels.emplace_back(std::move(plot));
   figure.panel_height_pt = 230.0;
   return figure;
@@ -490,6 +614,21 @@ std::vector<ConfigurationSummary> summarize_configurations(const SweepReportInpu
     s.mean_training_s /= static_cast<double>(s.trials);
     s.score /= static_cast<double>(s.trials);
   }
+  for (auto& s : summaries) {
+    std::vector<double> values;
+    for (const auto& e : input.ensembles) {
+      if (e.configuration != s.configuration) continue;
+      values.push_back(rank_score(
+          e.metrics, input, horizon, metric,
+          "the seed ensemble of " + e.configuration + " (fold " + format_int(e.fold) + ")"));
+      s.ensemble_members = std::max(s.ensemble_members, e.members);
+    }
+    if (values.empty()) continue;
+    const MeanStd e = mean_std(values);
+    s.ensemble_score = e.mean;
+    s.ensemble_std = e.std;
+    s.ensemble_folds = static_cast<int>(values.size());
+  }
   // Flag against the naive baselines' mean RMSE, output by output, horizon by horizon.
   for (auto& s : summaries) {
     const auto trials = trials_of(input, s.configuration);
@@ -568,6 +707,12 @@ Document build_sweep_report(const SweepReportInput& input, const SweepReportOpti
     document.sections.push_back(std::move(comparison));
   }
 
+  if (!input.transfer.empty()) {
+    Section transfer{"Transfer between missions", {}};
+    transfer.blocks.emplace_back(transfer_table(input, horizon, metric));
+    document.sections.push_back(std::move(transfer));
+  }
+
   int left_out = 0;
   Figure heatmaps = heatmap_figure(summaries, options, horizon, metric, left_out);
   if (!heatmaps.panels.empty()) {
@@ -599,6 +744,21 @@ Document build_sweep_report(const SweepReportInput& input, const SweepReportOpti
     Section section{"Learning curves", {}};
     section.blocks.emplace_back(std::move(curves));
     document.sections.push_back(std::move(section));
+  }
+
+  if (input.best_model) {
+    // The model report's sections, under titles that say whose they are.
+    const Document best_report = build_model_report(*input.best_model);
+    for (const auto& s : best_report.sections) {
+      if (s.title == "Provenance") continue;
+      Section copy = s;
+      if (s.title == "Summary") {
+        copy.title = "Best configuration on held-out data";
+      } else {
+        copy.title = "Best configuration: " + s.title;
+      }
+      document.sections.push_back(std::move(copy));
+    }
   }
 
   Section method{"Method", {}};

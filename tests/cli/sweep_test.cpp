@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <map>
@@ -45,6 +46,31 @@ std::vector<std::string> words(const std::string& line) {
   std::vector<std::string> out;
   for (std::string w; in >> w;) out.push_back(w);
   return out;
+}
+
+// The records of an RFC 4180 file (quoted fields may hold commas; CRLF line ends).
+std::vector<std::vector<std::string>> csv_records(const std::string& text) {
+  std::vector<std::vector<std::string>> records(1, std::vector<std::string>(1));
+  bool quoted = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (quoted && c == '"' && i + 1 < text.size() && text[i + 1] == '"') {
+      records.back().back() += '"';
+      ++i;
+    } else if (c == '"') {
+      quoted = !quoted;
+    } else if (!quoted && c == ',') {
+      records.back().emplace_back();
+    } else if (!quoted && c == '\r') {
+      continue;
+    } else if (!quoted && c == '\n') {
+      records.emplace_back(1);
+    } else {
+      records.back().back() += c;
+    }
+  }
+  if (records.back().size() == 1 && records.back()[0].empty()) records.pop_back();
+  return records;
 }
 
 }  // namespace
@@ -105,6 +131,39 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
   CHECK(html.find("hidden=16 P=2") != std::string::npos);
   CHECK(html.find(summary["sweep_id"].get<std::string>()) != std::string::npos);
   CHECK(std::filesystem::is_directory(report_dir / "csv"));
+  // The seed ensemble beside the per-seed mean: the architecture table's value is what eval of
+  // the two stored models as an ensemble measures (nrmse at 5 s, the mean over the outputs).
+  {
+    std::vector<std::string> eval = {"--db",     db.string(), "eval", "--mission",
+                                     "approach", "--horizon", "5",    "--json"};
+    for (const auto& t : j["trials"]) {
+      if (t["configuration"]["hidden"] != "16" || t["configuration"]["P"] != "2") continue;
+      const auto file = dir / ("seed" + std::to_string(t["seed"].get<int>()) + ".model");
+      REQUIRE(run_anemone({"--db", db.string(), "sweep", "export-model", "--trial",
+                           t["key"].get<std::string>(), "--out", file.string()})
+                  .exit_code == 0);
+      eval.insert(eval.end(), {"--model", file.string()});
+    }
+    REQUIRE(eval.size() == 8 + 4);
+    auto ensemble = run_anemone(eval);
+    INFO(ensemble.err);
+    REQUIRE(ensemble.exit_code == 0);
+    const auto e = nlohmann::json::parse(ensemble.out)["outputs"];
+    const double expected =
+        (e["depth"]["nrmse"].get<double>() + e["heading"]["nrmse"].get<double>()) / 2;
+    const auto table = csv_records(anemone::test::read_file(report_dir / "csv/architectures.csv"));
+    const auto& header = table.front();
+    const auto column = std::find(header.begin(), header.end(), "NRMSE, horizon 5 s Ensemble mean");
+    REQUIRE(column != header.end());
+    bool found = false;
+    for (const auto& row : table) {
+      if (row.front() != "hidden=16 P=2" && row.front() != "hidden=16 P=2 \u2020") continue;
+      found = true;
+      CHECK(std::stod(row[static_cast<std::size_t>(column - header.begin())]) ==
+            Approx(expected).epsilon(1e-12));
+    }
+    CHECK(found);
+  }
 
   SECTION("a trial's train command, run by hand, gives its model and its metrics") {
     const auto& trial = j["trials"][3];
@@ -321,6 +380,21 @@ horizons = [5]
   CHECK(j["transfer"][0]["mission"] == "transit");
   auto text = run_anemone({"--db", db.string(), "sweep", "results"});
   CHECK(text.out.find("transfer:") != std::string::npos);
+  // The report's transfer table has the same numbers (one code: sweeps::transfer_table).
+  const auto report_dir = dir / "report";
+  auto rep =
+      run_anemone({"--db", db.string(), "report", "--out", report_dir.string(), "--format", "csv"});
+  INFO(rep.err);
+  REQUIRE(rep.exit_code == 0);
+  const auto table = csv_records(anemone::test::read_file(report_dir / "csv/transfer.csv"));
+  REQUIRE(table.size() == 3);
+  CHECK(table[0][2] == "scored on transit");
+  for (std::size_t row = 0; row < 2; ++row) {
+    CHECK(table[row + 1][0] == j["transfer"][row]["mission"].get<std::string>());
+    CHECK(table[row + 1][1] == j["transfer"][row]["label"].get<std::string>());
+    CHECK(std::stod(table[row + 1][2]) == j["transfer"][row]["scores"]["transit"].get<double>());
+    CHECK(std::stod(table[row + 1][3]) == j["transfer"][row]["scores"]["approach"].get<double>());
+  }
 }
 
 namespace {

@@ -13,105 +13,13 @@
 #include "anemone/schema/error.hpp"
 #include "image_checks.hpp"
 #include "support.hpp"
+#include "sweep_fixture.hpp"
 
 using namespace anemone;
 using namespace anemone::reports;
+using namespace anemone::test::sweep_fixture;
 
 namespace {
-
-constexpr int kFolds = 5;
-constexpr int kSeeds = 2;
-constexpr double kHoldFit5 = 59.5;  // hold's fit at 5 s, both outputs
-constexpr double kArxFitInf = 55.0;
-
-struct Architecture {
-  int p, q, hidden, index;
-  double base() const { return 40.0 + 10.0 * p + 5.0 * q + (hidden == 8 ? 8.0 : 0.0); }
-  std::string label() const {
-    return "P=" + std::to_string(p) + " Q=" + std::to_string(q) +
-           " hidden=" + std::to_string(hidden);
-  }
-  std::int64_t parameters() const { return hidden * (3 * (q + 1) + p + 2) + 2 * (q + p + 1); }
-};
-
-std::vector<Architecture> architectures() {
-  std::vector<Architecture> all;
-  for (int p : {1, 2})
-    for (int q : {0, 1})
-      for (int hidden : {4, 8}) all.push_back({p, q, hidden, static_cast<int>(all.size())});
-  return all;
-}
-
-// Per (architecture, fold, seed) noise in {-1, -0.5, 0, 0.5, 1}; over the ten (fold, seed) pairs
-// of one architecture each value occurs twice, so the mean fit is exactly base().
-double noise(const Architecture& a, int fold, int seed) {
-  return ((fold * 7 + seed * 3 + a.index) % 5 - 2) * 0.5;
-}
-
-OutputScore score(double fit, double scale) {
-  return {(100.0 - fit) / 100.0 * scale, (100.0 - fit) / 100.0, fit,
-          3.0 * (100.0 - fit) / 100.0 * scale};
-}
-
-// fit at horizon 5 for depth; inf is 20 lower, heading 5 lower.
-HorizonScores scores(double fit5) {
-  HorizonScores m;
-  m["5"]["depth"] = score(fit5, 0.5);
-  m["5"]["heading"] = score(fit5 - 5.0, 20.0);
-  m["inf"]["depth"] = score(fit5 - 20.0, 0.5);
-  m["inf"]["heading"] = score(fit5 - 25.0, 20.0);
-  return m;
-}
-
-HorizonScores constant_scores(double fit5, double fit_inf) {
-  HorizonScores m;
-  for (const char* output : {"depth", "heading"}) {
-    const double scale = std::string(output) == "depth" ? 0.5 : 20.0;
-    m["5"][output] = score(fit5, scale);
-    m["inf"][output] = score(fit_inf, scale);
-  }
-  return m;
-}
-
-SweepReportInput synthetic_sweep() {
-  SweepReportInput input;
-  input.title = "Sweep 7: small.toml on pool_1";
-  input.outputs = {{"depth", "m"}, {"heading", "deg"}};
-  input.horizons = {"5", "inf"};
-  for (const auto& a : architectures()) {
-    for (int fold = 0; fold < kFolds; ++fold) {
-      for (int seed = 1; seed <= kSeeds; ++seed) {
-        TrialResult t;
-        t.configuration = a.label();
-        t.options = {{"p", std::to_string(a.p)},
-                     {"q", std::to_string(a.q)},
-                     {"hidden", std::to_string(a.hidden)}};
-        t.fold = fold;
-        t.seed = seed;
-        t.parameters = a.parameters();
-        t.training_s = 0.01 * a.parameters() + fold;
-        t.metrics = scores(a.base() + noise(a, fold, seed));
-        for (int epoch = 0; epoch < 20; ++epoch) {
-          t.curve.epoch.push_back(epoch);
-          t.curve.training_loss.push_back((1.0 + 10.0 / (epoch + 1)) * (100.0 - a.base()) / 100.0);
-          t.curve.validation_loss.push_back(1.1 * t.curve.training_loss.back());
-        }
-        input.trials.push_back(t);
-      }
-    }
-  }
-  for (int fold = 0; fold < kFolds; ++fold) {
-    input.baselines.push_back({"hold", fold, constant_scores(kHoldFit5, 0.0)});
-    input.baselines.push_back({"training_mean", fold, constant_scores(-10.0, -10.0)});
-    input.baselines.push_back({"arx", fold, constant_scores(50.0, kArxFitInf)});
-  }
-  input.provenance.database = "campaign.db";
-  input.provenance.sweep_id = "7";
-  input.provenance.dataset_hashes = {{"pool_1", "9f86d081"}};
-  input.provenance.program_version = "anemone 0.1.0";
-  input.provenance.date = "2026-12-17T21:00:00Z";
-  return input;
-}
 
 const Section& section(const Document& d, const std::string& title) {
   for (const auto& s : d.sections) {
@@ -160,7 +68,9 @@ TEST_CASE("the architecture table has mean +- std per horizon and output, bold b
           "[reports][sweep]") {
   const Document d = build_sweep_report(synthetic_sweep());
   const Table& t = first<Table>(section(d, "Architectures"));
-  REQUIRE(t.columns.size() == 1 + 1 + 2 * 2 * 2 + 2);
+  // Configuration, parameters, fit and RMSE per horizon and output, the per-seed score, training
+  // time, rank (no ensemble column without ensembles).
+  REQUIRE(t.columns.size() == 1 + 1 + 2 * 2 * 2 + 1 + 2);
   REQUIRE(t.rows.size() == 8 + 3);
   CHECK(t.rows[0][0].text == "P=2 Q=1 hidden=8");
   CHECK(t.rows[8][0].text == "hold");
@@ -184,6 +94,59 @@ TEST_CASE("the architecture table has mean +- std per horizon and output, bold b
   for (std::size_t r = 0; r < 8; ++r) flagged += t.rows[r][0].flagged ? 1 : 0;
   CHECK(flagged == 5);
   CHECK(*t.rows[7].back().value == 8.0);
+  // The per-seed score: fit at 5 s averaged over outputs, over folds and seeds.
+  CHECK(t.columns[10].header == "Per seed");
+  CHECK(t.columns[10].group == "fit, horizon 5 s");
+  CHECK(*t.rows[0][10].value == Approx(73.0 - 2.5));
+  CHECK(t.rows[0][10].bold);
+  CHECK(*t.rows[8][10].value == Approx(kHoldFit5));  // hold: 59.5 on both outputs
+}
+
+TEST_CASE("the seed ensemble's score stands beside the per-seed mean", "[reports][sweep]") {
+  const SweepReportInput input = synthetic_sweep_with_ensembles();
+  const auto summaries = summarize_configurations(input);
+  CHECK(summaries.front().ensemble_score == Approx(73.0 + 1.0 - 2.5));
+  CHECK(summaries.front().ensemble_std == Approx(std::sqrt(0.625)));
+  CHECK(summaries.front().ensemble_folds == kFolds);
+  CHECK(summaries.front().ensemble_members == kSeeds);
+  const Document d = build_sweep_report(input);
+  const Table& t = first<Table>(section(d, "Architectures"));
+  REQUIRE(t.columns.size() == 1 + 1 + 2 * 2 * 2 + 2 + 2);
+  CHECK(t.columns[11].header == "Ensemble");
+  CHECK(t.columns[11].group == t.columns[10].group);
+  for (std::size_t r = 0; r < 8; ++r) {
+    INFO(t.rows[r][0].text);
+    CHECK(*t.rows[r][11].value == Approx(*t.rows[r][10].value + 1.0));
+    CHECK(t.rows[r][11].bold == (r == 0));
+  }
+  // Baselines have no ensemble.
+  for (std::size_t r = 8; r < t.rows.size(); ++r) CHECK_FALSE(t.rows[r][11].value);
+  bool explained = false;
+  for (const auto& note : t.notes)
+    explained = explained || note.find("held-out") != std::string::npos;
+  CHECK(explained);
+  // An ensemble whose metrics lack the rank horizon is an error, not a silent gap.
+  SweepReportInput broken = input;
+  broken.ensembles[0].metrics.erase("5");
+  CHECK_THROWS_WITH(build_sweep_report(broken), Catch::Contains("seed ensemble"));
+}
+
+TEST_CASE("a per-mission sweep's report has the transfer table", "[reports][sweep]") {
+  const Document d = build_sweep_report(synthetic_sweep_with_ensembles());
+  const Table& t = first<Table>(section(d, "Transfer between missions"));
+  REQUIRE(t.columns.size() == 4);
+  CHECK(t.columns[3].header == "lake<script>_2");
+  CHECK(t.columns[3].group == "scored on");
+  REQUIRE(t.rows.size() == 2);
+  CHECK(t.rows[0][1].text == "P=2 Q=1 hidden=8");
+  CHECK(*t.rows[0][2].value == 70.5);
+  CHECK(*t.rows[1][3].value == 60.125);
+  CHECK(t.rows[0][2].bold);  // fit: higher is better, column by column
+  CHECK(t.rows[1][3].bold);
+  CHECK_FALSE(t.rows[1][2].bold);
+  // Without a transfer table there is no such section.
+  const Document plain = build_sweep_report(synthetic_sweep());
+  for (const auto& s : plain.sections) CHECK(s.title != "Transfer between missions");
 }
 
 TEST_CASE("the best configuration is compared with each other one over (fold, seed) pairs",
@@ -257,7 +220,13 @@ TEST_CASE("heatmaps over P x Q per hidden size, the Pareto front and learning cu
   }
   std::sort(expected.begin(), expected.end());
   CHECK(plot.series[1].x == expected);
-  CHECK(plot.references.size() == 3);
+  // Hold and ARX as lines; the training mean (fit -10, far below every configuration's 47.5 to
+  // 70.5) would squash the points into a strip: it is named in the caption instead.
+  REQUIRE(plot.references.size() == 2);
+  CHECK(plot.references[0].label == "hold");
+  CHECK(plot.references[1].label == "ARX");
+  CHECK(pareto.caption.find("off the scale and not drawn: training mean -10.0") !=
+        std::string::npos);
 
   const Figure& curves = first<Figure>(section(d, "Learning curves"));
   const auto& curve_plot = std::get<XYPlot>(curves.panels[0]);

@@ -64,6 +64,10 @@ struct Heatmap {
   std::vector<std::string> y_labels;
   std::vector<std::vector<double>> values;
   int digits = 1;  // decimals of the cell texts
+  // The colour scale's range, widened to the values when they exceed it; unset: the panel's own
+  // values. Panels of one figure given the same range compare by colour.
+  std::optional<double> scale_min;
+  std::optional<double> scale_max;
 };
 
 using Panel = std::variant<XYPlot, Heatmap>;

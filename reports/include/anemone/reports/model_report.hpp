@@ -16,6 +16,8 @@
 #include <vector>
 
 #include "anemone/analysis/evaluation.hpp"
+#include "anemone/analysis/model_file.hpp"
+#include "anemone/analysis/pipeline.hpp"
 #include "anemone/reports/document.hpp"
 
 namespace anemone::logger {
@@ -69,5 +71,15 @@ struct ModelReportRequest {
 // held out) gets a note that these are training-data figures.
 // Errors: anemone::Error naming the model file, the mission or the setting at fault.
 ModelReportInput load_model_report(logger::MissionStore& store, const ModelReportRequest& request);
+
+// The part of load_model_report that needs no store: `models` (one, or an ensemble reported by
+// the mean of its members' outputs) simulated on `data` and evaluated at each horizon beside the
+// first model's baselines, residual tests included, with the traces of every segment. Title,
+// model and mission names, notes and provenance are left to the caller (the sweep report uses
+// it for its best configuration on a fold's held-out data).
+ModelReportInput model_report_input(const std::vector<analysis::ModelFile>& models,
+                                    const analysis::SequenceSet& data,
+                                    const std::vector<double>& horizons_s,
+                                    std::optional<double> warmup_s);
 
 }  // namespace anemone::reports

@@ -9,22 +9,29 @@
 //      training time, and the rank (by SweepReportOptions::rank_metric at rank_horizon, averaged
 //      over outputs); the baselines as rows below; the best value of each column in bold;
 //      configurations beaten by a naive baseline (hold, training_mean) marked with a dagger;
+//      beside the per-seed mean of the rank score, the seed ensemble's (EnsembleResult);
 //   2. the Wilcoxon signed-rank test of the best configuration against each other one, paired
 //      over (fold, seed), with Holm-adjusted p-values and the method used;
 //   3. heatmaps of the ranking score over P x Q, one per hidden size;
 //   4. accuracy against parameter count with the Pareto front;
 //   5. learning curves of the best configurations;
-//   6. provenance.
+//   6. per-mission sweeps: the transfer table;
+//   7. the best configuration on held-out data: the model report's accuracy table, figures and
+//      residual tests (SweepReportInput::best_model);
+//   8. provenance.
 //
 // Threading: pure function. Errors: anemone::Error when the input is inconsistent (a trial
 // without a metric of a listed horizon or output, an unknown rank horizon or metric).
 
 #include <cstdint>
+#include <limits>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "anemone/reports/document.hpp"
+#include "anemone/reports/model_report.hpp"
 #include "anemone/schema/database.hpp"
 
 namespace anemone::reports {
@@ -68,6 +75,23 @@ struct BaselineResult {
   HorizonScores metrics;
 };
 
+// The seed ensemble of one configuration on one fold: the mean output of its seeds' stored
+// models scored on the fold's held-out data (sweeps::seed_ensemble_scores).
+struct EnsembleResult {
+  std::string configuration;  // TrialResult::configuration's label
+  int fold = 0;
+  int members = 0;  // seeds averaged
+  HorizonScores metrics;
+};
+
+// One row of a per-mission sweep's transfer table (sweeps::transfer_table): the best
+// configuration of the mission `trained_on` and its rank value on every mission.
+struct TransferResult {
+  std::string trained_on;
+  std::string configuration;
+  std::map<std::string, double> scores;  // mission -> the rank metric at the rank horizon
+};
+
 struct OutputInfo {
   std::string name;  // "depth"
   std::string unit;  // "m"
@@ -79,6 +103,13 @@ struct SweepReportInput {
   std::vector<std::string> horizons;  // in column order ("5", "inf")
   std::vector<TrialResult> trials;
   std::vector<BaselineResult> baselines;
+  std::vector<EnsembleResult> ensembles;       // empty: no ensemble column
+  std::vector<std::string> transfer_missions;  // per-mission sweeps: the transfer table's columns
+  std::vector<TransferResult> transfer;        // empty: no transfer table
+  // The best configuration's model (its seed ensemble) on one fold's held-out data: the
+  // paper's figures (inputs, vehicle and model outputs, their difference) and the residual tests,
+  // as the model report draws them (model_report.hpp). Left out when not set.
+  std::optional<ModelReportInput> best_model;
   Provenance provenance;
 };
 
@@ -105,6 +136,11 @@ struct ConfigurationSummary {
   double score = 0.0;            // mean over trials of the rank metric averaged over outputs
   int rank = 0;                  // 1 = best
   bool beaten_by_naive = false;  // a naive baseline is better on some output and horizon
+  // The seed ensembles' rank score, mean and std over folds (NaN without ensembles).
+  double ensemble_score = std::numeric_limits<double>::quiet_NaN();
+  double ensemble_std = std::numeric_limits<double>::quiet_NaN();
+  int ensemble_folds = 0;
+  int ensemble_members = 0;  // the most seeds averaged in one fold
 };
 std::vector<ConfigurationSummary> summarize_configurations(const SweepReportInput& input,
                                                            const SweepReportOptions& options = {});

@@ -1,0 +1,197 @@
+#include "anemone/sweeps/results.hpp"
+
+#include <cmath>
+#include <optional>
+
+#include "anemone/analysis/model_file.hpp"
+#include "anemone/analysis/pipeline.hpp"
+#include "anemone/logger/store.hpp"
+#include "anemone/sweeps/folds.hpp"
+#include "anemone/sweeps/trial.hpp"
+
+namespace anemone::sweeps {
+namespace {
+
+namespace an = anemone::analysis;
+
+// Each mission's stored dataset of the sweep, loaded once with the settings of the sweep's
+// models (every trial of a sweep reads the same dataset per mission).
+class SweepData {
+ public:
+  SweepData(schema::Database& db, const SweepRecord& sweep) : missions_(db), sweep_(sweep) {}
+
+  const an::SequenceSet& mission(const std::string& name, const an::DatasetSettings& settings) {
+    auto it = data_.find(name);
+    if (it == data_.end()) {
+      it = data_
+               .emplace(name, an::load_sequences(missions_, {name}, settings,
+                                                 sweep_.datasets.value(name, std::string())))
+               .first;
+    }
+    return it->second;
+  }
+
+  // A fold's test data: its test missions with its held-out exclusions, as the trial saw them.
+  an::SequenceSet test_data(const Fold& fold, const an::DatasetSettings& settings) {
+    an::SequenceSet all;
+    for (const auto& m : fold.test_missions) all.append(mission(m, settings));
+    return an::exclude_time(all, fold.test_exclude);
+  }
+
+ private:
+  logger::MissionStore missions_;
+  const SweepRecord& sweep_;
+  std::map<std::string, an::SequenceSet> data_;
+};
+
+an::ModelFile stored_model(TrialStore& store, const TrialRecord& trial) {
+  return an::model_file_from_bytes(store.model(trial.key), "trial " + trial.key.substr(0, 12));
+}
+
+// The metrics of `output` on `data` at each horizon, in a trial's result["metrics"] form.
+nlohmann::json metrics_at(const an::ModelFile& first, const an::SequenceSet& data,
+                          const std::vector<an::Matrix>& output,
+                          const std::vector<std::string>& horizons,
+                          std::optional<double> warmup_s) {
+  nlohmann::json metrics = nlohmann::json::object();
+  for (const auto& h : horizons) {
+    const auto report = an::evaluate_output(first, data, output, an::parse_horizon(h), warmup_s,
+                                            /*residual_tests=*/false);
+    const auto j = nlohmann::json::parse(an::report_to_json(report));
+    for (const auto& [channel, m] : j["outputs"].items()) {
+      metrics[h][channel] = {{"rmse", m["rmse"]},
+                             {"fit_pct", m["fit_pct"]},
+                             {"nrmse", m["nrmse"]},
+                             {"max_abs", m["max_abs"]}};
+    }
+  }
+  return metrics;
+}
+
+}  // namespace
+
+nlohmann::json configuration_without_seed(const nlohmann::json& configuration) {
+  nlohmann::json c = configuration;
+  c.erase("seed");
+  return c;
+}
+
+std::string configuration_label(const nlohmann::json& configuration,
+                                const std::vector<GridAxis>& grid) {
+  std::string text;
+  for (const auto& axis : grid) {
+    text += (text.empty() ? "" : " ") + axis.option + "=" +
+            configuration.value(axis.option, std::string("?"));
+  }
+  return text.empty() ? std::string("(fixed)") : text;
+}
+
+double rank_value(const nlohmann::json& metrics, const RankBy& rank) {
+  if (!metrics.is_object()) return std::nan("");
+  const auto& h = metrics.value(rank.horizon, nlohmann::json::object());
+  double sum = 0;
+  int n = 0;
+  for (const auto& [channel, m] : h.items()) {
+    if (!m.contains(rank.metric) || !m[rank.metric].is_number()) return std::nan("");
+    sum += m[rank.metric].get<double>();
+    ++n;
+  }
+  return n ? sum / n : std::nan("");
+}
+
+std::vector<EnsembleScore> seed_ensemble_scores(schema::Database& db, TrialStore& store,
+                                                const SweepRecord& sweep, const SweepSpec& spec,
+                                                const std::vector<TrialRecord>& trials) {
+  // (configuration, fold) -> its done trials, in the order of `trials`.
+  std::vector<std::pair<std::string, int>> order;
+  std::map<std::pair<std::string, int>, std::vector<const TrialRecord*>> groups;
+  for (const auto& t : trials) {
+    if (t.state != "done") continue;
+    const std::pair<std::string, int> key{configuration_without_seed(t.configuration).dump(),
+                                          t.fold_index};
+    auto& members = groups[key];
+    if (members.empty()) order.push_back(key);
+    members.push_back(&t);
+  }
+  SweepData data(db, sweep);
+  std::vector<EnsembleScore> scores;
+  for (const auto& key : order) {
+    const auto& members = groups[key];
+    EnsembleScore s;
+    s.configuration = nlohmann::json::parse(key.first);
+    s.label = configuration_label(s.configuration, spec.grid);
+    s.fold = key.second;
+    s.members = static_cast<int>(members.size());
+    if (members.size() == 1) {
+      s.metrics = members.front()->result.value("metrics", nlohmann::json::object());
+    } else {
+      std::vector<an::ModelFile> models;
+      for (const auto* t : members) models.push_back(stored_model(store, *t));
+      const an::SequenceSet test =
+          data.test_data(Fold::from_json(members.front()->fold), models.front().dataset);
+      const auto output = an::model_output(models, test, an::EvalMode::Simulation);
+      s.metrics = metrics_at(models.front(), test, output, spec.horizons, spec.warmup_s);
+    }
+    scores.push_back(std::move(s));
+  }
+  return scores;
+}
+
+an::SequenceSet fold_test_data(schema::Database& db, const SweepRecord& sweep, const Fold& fold,
+                               const an::DatasetSettings& settings) {
+  SweepData data(db, sweep);
+  return data.test_data(fold, settings);
+}
+
+std::vector<TransferRow> transfer_table(schema::Database& db, TrialStore& store,
+                                        const SweepRecord& sweep, const SweepSpec& spec,
+                                        const std::vector<TrialRecord>& trials) {
+  std::vector<TransferRow> table;
+  if (!spec.per_mission) return table;
+  SweepData data(db, sweep);
+  const bool higher_better = spec.rank_by.metric == "fit_pct";
+  for (const auto& group : spec.missions) {
+    std::map<std::string, std::vector<const TrialRecord*>> by_config;
+    for (const auto& t : trials) {
+      if (t.state != "done" || t.fold.value("group", "") != group) continue;
+      by_config[configuration_without_seed(t.configuration).dump()].push_back(&t);
+    }
+    std::string best;
+    double best_value = std::nan("");
+    for (const auto& [config, list] : by_config) {
+      double sum = 0;
+      for (const auto* t : list) sum += rank_value(t->result["metrics"], spec.rank_by);
+      const double v = sum / static_cast<double>(list.size());
+      if (std::isnan(best_value) || (higher_better ? v > best_value : v < best_value)) {
+        best_value = v;
+        best = config;
+      }
+    }
+    if (best.empty()) continue;
+    TransferRow row;
+    row.trained_on = group;
+    row.configuration = nlohmann::json::parse(best);
+    row.label = configuration_label(row.configuration, spec.grid);
+    for (const auto& other : spec.missions) {
+      if (other == group) {
+        row.scores[other] = best_value;
+        continue;
+      }
+      double sum = 0;
+      int n = 0;
+      for (const auto* t : by_config[best]) {
+        const an::ModelFile model = stored_model(store, *t);
+        const an::SequenceSet& mission = data.mission(other, model.dataset);
+        const auto output = an::model_output({model}, mission, an::EvalMode::Simulation);
+        sum += rank_value(metrics_at(model, mission, output, {spec.rank_by.horizon}, spec.warmup_s),
+                          spec.rank_by);
+        ++n;
+      }
+      row.scores[other] = sum / n;
+    }
+    table.push_back(std::move(row));
+  }
+  return table;
+}
+
+}  // namespace anemone::sweeps
