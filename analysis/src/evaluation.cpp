@@ -6,6 +6,7 @@
 #include <ostream>
 
 #include "anemone/logger/dataset.hpp"
+#include "anemone/logger/export.hpp"
 #include "anemone/schema/error.hpp"
 #include "anemone/schema/numbers.hpp"
 
@@ -129,7 +130,9 @@ void write_predictions_csv(std::ostream& out, const std::vector<std::string>& ou
                 std::to_string(protocol.reported.size()) + " reported segments");
   }
   out << "segment,time_s,warmup";
-  for (const std::string& name : output_names) out << ',' << name << ',' << name << "_model";
+  for (const std::string& name : output_names) {
+    out << ',' << logger::csv_field(name) << ',' << logger::csv_field(name + "_model");
+  }
   out << '\n';
   for (std::size_t s = 0; s < n; ++s) {
     const Eigen::MatrixXd& y = measured[s];

@@ -232,24 +232,9 @@ const OptionDef* find_def(std::string_view name) {
   return nullptr;
 }
 
-std::vector<std::string> split_names(std::string_view text) {
-  std::vector<std::string> out;
-  std::string item;
-  for (char c : text) {
-    if (c == ',') {
-      if (!item.empty()) out.push_back(item);
-      item.clear();
-    } else if (c != ' ') {
-      item.push_back(c);
-    }
-  }
-  if (!item.empty()) out.push_back(item);
-  return out;
-}
+std::vector<std::string> split_names(std::string_view text) { return split_option_list(text); }
 
-std::string join_names(const std::vector<std::string>& items) {
-  return fmt::format("{}", fmt::join(items, ","));
-}
+std::string join_names(const std::vector<std::string>& items) { return join_option_list(items); }
 
 // The canonical text of one option's value; Error naming the option otherwise.
 std::string canonical(const OptionDef& d, const std::string& value) {
@@ -307,7 +292,8 @@ std::string canonical(const OptionDef& d, const std::string& value) {
     case Kind::Clock: {
       std::vector<std::string> items;
       for (const auto& item : split_names(value)) {
-        auto eq = item.find('=');
+        // The last '=': a stream name may hold one, a clock name never does.
+        auto eq = item.rfind('=');
         if (eq == std::string::npos || eq == 0) throw bad("STREAM=receive|source");
         logger::parse_clock(item.substr(eq + 1));  // validates
         items.push_back(item);
@@ -325,6 +311,72 @@ std::string canonical(const OptionDef& d, const std::string& value) {
 
 }  // namespace
 
+std::string join_option_list(const std::vector<std::string>& items) {
+  std::string text;
+  for (const std::string& item : items) {
+    if (!text.empty()) text += ',';
+    const bool quote = item.find_first_of(",\"") != std::string::npos ||
+                       (!item.empty() && (item.front() == ' ' || item.back() == ' '));
+    if (!quote) {
+      text += item;
+      continue;
+    }
+    text += '"';
+    for (char c : item) {
+      if (c == '"') text += '"';
+      text += c;
+    }
+    text += '"';
+  }
+  return text;
+}
+
+std::vector<std::string> split_option_list(std::string_view text) {
+  std::vector<std::string> out;
+  std::size_t i = 0;
+  auto skip_spaces = [&] {
+    while (i < text.size() && text[i] == ' ') ++i;
+  };
+  while (i <= text.size()) {
+    skip_spaces();
+    std::string item;
+    if (i < text.size() && text[i] == '"') {
+      const std::size_t open = i++;
+      for (;; ++i) {
+        if (i >= text.size()) {
+          throw Error("unterminated quote at character " + std::to_string(open + 1) + " of '" +
+                      std::string(text) + "'");
+        }
+        if (text[i] == '"') {
+          if (i + 1 < text.size() && text[i + 1] == '"') {
+            item += '"';
+            ++i;
+          } else {
+            ++i;
+            break;
+          }
+        } else {
+          item += text[i];
+        }
+      }
+      skip_spaces();
+      if (i < text.size() && text[i] != ',') {
+        throw Error("text after a closing quote at character " + std::to_string(i + 1) + " of '" +
+                    std::string(text) + "' (a list item is \"...\" or plain)");
+      }
+      out.push_back(std::move(item));
+    } else {
+      const std::size_t end = std::min(text.find(',', i), text.size());
+      std::string_view plain = text.substr(i, end - i);
+      while (!plain.empty() && plain.back() == ' ') plain.remove_suffix(1);
+      if (!plain.empty()) out.emplace_back(plain);
+      i = end;
+    }
+    ++i;  // past the ','
+  }
+  return out;
+}
+
 const std::vector<TrainOptionInfo>& train_option_table() {
   static const std::vector<TrainOptionInfo> table = [] {
     std::vector<TrainOptionInfo> t;
@@ -339,7 +391,13 @@ TrainOptionValues resolve_train_options(const TrainOptionValues& given) {
   for (const auto& [name, value] : given) {
     const OptionDef* d = find_def(name);
     if (!d) throw Error("unknown train option '" + name + "'");
-    out[name] = canonical(*d, value);
+    try {
+      out[name] = canonical(*d, value);
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      // canonical() names the option itself; a list that does not split does not.
+      throw Error(what.rfind("--", 0) == 0 ? what : "--" + name + ": " + what);
+    }
   }
   if (given.contains("layers")) {
     for (const char* replaced :
@@ -373,7 +431,7 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   job.dataset.inputs = split_names(v.at("inputs"));
   job.dataset.outputs = split_names(v.at("outputs"));
   for (const auto& item : split_names(v.at("clock"))) {
-    const auto eq = item.find('=');
+    const auto eq = item.rfind('=');
     job.dataset.clocks[item.substr(0, eq)] = item.substr(eq + 1);
   }
   job.dataset.max_gap_s = num("max-gap");

@@ -1,8 +1,6 @@
 // train, eval, predict and model (show, export): the dynamic network from the command line.
 // Each command parses its options, calls the pipeline of analysis/pipeline.hpp (the same calls
 // a sweep trial makes) and prints the result.
-#include <fmt/format.h>
-#include <fmt/ranges.h>
 
 #include <chrono>
 #include <cmath>
@@ -12,6 +10,7 @@
 
 #include "anemone/analysis/pipeline.hpp"
 #include "anemone/logger/csv.hpp"
+#include "anemone/logger/export.hpp"
 #include "anemone/logger/recorder.hpp"
 #include "anemone/schema/numbers.hpp"
 #include "commands.hpp"
@@ -58,8 +57,14 @@ void add_model_options(CLI::App* cmd, an::TrainOptionValues& values) {
     } else if (info.repeatable) {
       option = cmd->add_option_function<std::vector<std::string>>(
           flag,
-          [&values, name](const std::vector<std::string>& items) {
-            values[name] = fmt::format("{}", fmt::join(items, ","));
+          [&values, name](const std::vector<std::string>& given) {
+            // Each occurrence is a list itself (--clock a=source,b=receive); a name holding a
+            // comma is quoted there ("a,b=source").
+            std::vector<std::string> items;
+            for (const auto& list : given) {
+              for (auto& item : an::split_option_list(list)) items.push_back(std::move(item));
+            }
+            values[name] = an::join_option_list(items);
           },
           info.help);
     } else {
@@ -409,8 +414,8 @@ void run_predict(const Context& ctx, const PredictArgs& a) {
   std::ofstream out(a.out, std::ios::binary);
   if (!out) throw Error(a.out + ": cannot write");
   out << "segment,time_s";
-  for (const auto& n : settings.inputs) out << ',' << n;
-  for (const auto& n : settings.outputs) out << ',' << n << "_model";
+  for (const auto& n : settings.inputs) out << ',' << logger::csv_field(n);
+  for (const auto& n : settings.outputs) out << ',' << logger::csv_field(n + "_model");
   out << '\n';
   for (std::size_t s = 0; s < data.segments(); ++s) {
     for (an::Index k = 0; k < predicted[s].rows(); ++k) {

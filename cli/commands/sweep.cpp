@@ -12,6 +12,7 @@
 
 #include "anemone/analysis/random.hpp"
 #include "anemone/analysis/workload.hpp"
+#include "anemone/logger/export.hpp"
 #include "anemone/logger/recorder.hpp"
 #include "anemone/schema/numbers.hpp"
 #include "anemone/sweeps/results.hpp"
@@ -401,10 +402,11 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
     out << "key,state,fold,seed,configuration,parameters,epochs_run,seconds,horizon,output,rmse,"
            "nrmse,fit_pct,max_abs\n";
     for (const auto& t : list) {
-      const std::string head = t["key"].get<std::string>() + "," + t["state"].get<std::string>() +
-                               "," + std::to_string(t["fold"].get<int>()) + "," +
-                               std::to_string(t["seed"].get<std::uint64_t>()) + ",\"" +
-                               configuration_label(t["configuration"], spec.grid) + "\",";
+      const std::string head =
+          t["key"].get<std::string>() + "," + t["state"].get<std::string>() + "," +
+          std::to_string(t["fold"].get<int>()) + "," +
+          std::to_string(t["seed"].get<std::uint64_t>()) + "," +
+          logger::csv_field(configuration_label(t["configuration"], spec.grid)) + ",";
       if (!t.contains("metrics")) {
         out << head << ",,,,,,,,\n";
         continue;
@@ -412,7 +414,8 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
       for (const auto& [h, per] : t["metrics"].items()) {
         for (const auto& [channel, m] : per.items()) {
           out << head << t.value("parameters", 0) << ',' << t.value("epochs_run", 0) << ','
-              << format_double(t.value("seconds", 0.0)) << ',' << h << ',' << channel;
+              << format_double(t.value("seconds", 0.0)) << ',' << h << ','
+              << logger::csv_field(channel);
           for (const char* f : {"rmse", "nrmse", "fit_pct", "max_abs"}) {
             out << ',' << (m[f].is_number() ? format_double(m[f].get<double>()) : "");
           }

@@ -5,6 +5,9 @@
 #include <cstdio>
 #include <iostream>
 
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
 #include "anemone/logger/dataset.hpp"
 #include "anemone/logger/export.hpp"
 #include "anemone/logger/store.hpp"
@@ -99,7 +102,8 @@ void print_dataset(const Dataset& ds, bool stored_before, double max_gap_s) {
     std::printf("  %-12s %10s .. %10s s  (%s s)%s%s\n", c.stream.c_str(),
                 format_fixed(c.start_s, 3).c_str(), format_fixed(c.end_s, 3).c_str(),
                 format_fixed(c.end_s - c.start_s, 3).c_str(),
-                c.channels.empty() ? "" : " channels ", c.channels.c_str());
+                c.channels.empty() ? "" : " channels ",
+                fmt::format("'{}'", fmt::join(c.channels, "', '")).c_str());
   }
   if (r.short_segment_points) {
     std::cout << "dropped " << r.short_segment_points

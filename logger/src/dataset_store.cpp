@@ -4,6 +4,7 @@
 // A dataset row holds the canonical settings (`config`, which also lists the channels and the
 // origin, so that a loaded dataset needs nothing else) and the synchronizer's report; each
 // segment is one row whose blob is samples x channels little-endian doubles, row-major.
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstring>
@@ -75,8 +76,20 @@ SyncReport report_from_json(const nlohmann::json& j) {
     r.streams.push_back(std::move(u));
   }
   for (const auto& c : j.value("cuts", nlohmann::json::array())) {
-    r.cuts.push_back({c.value("start_s", 0.0), c.value("end_s", 0.0), c.value("stream", ""),
-                      c.value("channels", "")});
+    SyncReport::Cut cut{c.value("start_s", 0.0), c.value("end_s", 0.0), c.value("stream", ""), {}};
+    const nlohmann::json channels = c.value("channels", nlohmann::json::array());
+    if (channels.is_array()) {
+      cut.channels = channels.get<std::vector<std::string>>();
+    } else if (channels.is_string()) {
+      // Reports stored before the names became a list joined them with commas.
+      const std::string text = channels.get<std::string>();
+      for (std::size_t start = 0; start < text.size();) {
+        const std::size_t end = std::min(text.find(',', start), text.size());
+        cut.channels.push_back(text.substr(start, end - start));
+        start = end + 1;
+      }
+    }
+    r.cuts.push_back(std::move(cut));
   }
   r.grid_points_total = j.value("grid_points_total", std::int64_t{0});
   r.grid_points_kept = j.value("grid_points_kept", std::int64_t{0});

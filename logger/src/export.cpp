@@ -6,7 +6,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <numeric>
@@ -15,10 +17,9 @@
 #include "anemone/schema/numbers.hpp"
 
 namespace anemone::logger {
-namespace {
 
-std::string csv_field(const std::string& text) {
-  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+std::string csv_field(std::string_view text) {
+  if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
   std::string out = "\"";
   for (char c : text) {
     if (c == '"') out += '"';
@@ -26,8 +27,6 @@ std::string csv_field(const std::string& text) {
   }
   return out + "\"";
 }
-
-}  // namespace
 
 std::int64_t write_dataset_csv(const Dataset& dataset, std::ostream& out) {
   std::string line = "segment,time_s";
@@ -131,10 +130,10 @@ std::int64_t write_output(const std::filesystem::path& path,
   try {
     {
       std::ofstream file(tmp, std::ios::binary | std::ios::trunc);
-      if (!file) throw Error("cannot write " + tmp.string());
+      if (!file) throw Error("cannot write " + path.string() + ": " + std::strerror(errno));
       n = write(file);
       file.flush();
-      if (!file) throw Error("cannot write " + tmp.string() + " (disk full?)");
+      if (!file) throw Error("cannot write " + path.string() + " (disk full?)");
     }
     int fd = ::open(tmp.c_str(), O_RDONLY);
     if (fd < 0 || ::fsync(fd) != 0) {

@@ -32,10 +32,10 @@ std::vector<T> from_bytes(std::span<const std::byte> bytes, std::size_t expected
 void validate_name(std::string_view name) {
   if (name.empty()) throw Error("a mission name must not be empty");
   if (name.size() > 200) throw Error("a mission name must be at most 200 bytes");
-  for (char c : name) {
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
-      throw Error("a mission name must not contain control characters");
-    }
+  // Names are data: anything else is stored verbatim (SQL binds it, CSV quotes it, reports
+  // escape it). A NUL byte alone cannot be: SQLite's text ends at it.
+  if (name.find('\0') != std::string_view::npos) {
+    throw Error("a mission name must not contain a NUL byte");
   }
 }
 

@@ -15,6 +15,7 @@
 #include <cstring>
 #include <numbers>
 #include <numeric>
+#include <tuple>
 
 #include <nlohmann/json.hpp>
 
@@ -331,7 +332,10 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
 
   const auto max_gap_ns = std::llround(options.max_gap_s * kNsPerSecond);
   SyncReport report;
-  std::map<std::string, std::vector<std::string>> hole_channels;  // "stream|a|b" -> channels
+  // (used stream index, hole start, hole end) -> the channels with that hole. Names stay data: a
+  // stream may be called anything, so the key never joins them into text.
+  std::map<std::tuple<std::size_t, std::int64_t, std::int64_t>, std::vector<std::string>>
+      hole_channels;
   std::vector<SyncReport::Cut> cuts;
 
   for (std::size_t si = 0; si < used.size(); ++si) {
@@ -450,8 +454,7 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
       for (std::size_t i = 1; i < ts.size(); ++i) {
         if (ts[i] - ts[i - 1] > max_gap_ns) {
           ch.covered.push_back({a, ts[i - 1]});
-          hole_channels[name + "|" + std::to_string(ts[i - 1]) + "|" + std::to_string(ts[i])]
-              .push_back(ch.spec.name);
+          hole_channels[{si, ts[i - 1], ts[i]}].push_back(ch.spec.name);
           a = ts[i];
         }
       }
@@ -480,18 +483,12 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
 
   // Cuts, one per distinct hole of a stream, naming the channels when not all of them have it.
   for (const auto& [key, names] : hole_channels) {
-    auto p1 = key.find('|');
-    auto p2 = key.find('|', p1 + 1);
-    std::string stream = key.substr(0, p1);
-    std::int64_t a = *parse_int(key.substr(p1 + 1, p2 - p1 - 1));
-    std::int64_t b = *parse_int(key.substr(p2 + 1));
+    const auto& [stream, a, b] = key;
     std::size_t in_stream = 0;
-    for (const auto& ch : channels) in_stream += used[ch.stream].info.spec.name == stream ? 1 : 0;
-    SyncReport::Cut cut{seconds(a - origin), seconds(b - origin), stream, ""};
-    if (names.size() != in_stream) {
-      for (const auto& n : names) cut.channels += (cut.channels.empty() ? "" : ",") + n;
-    }
-    cuts.push_back(cut);
+    for (const auto& ch : channels) in_stream += ch.stream == stream ? 1 : 0;
+    SyncReport::Cut cut{seconds(a - origin), seconds(b - origin), used[stream].info.spec.name, {}};
+    if (names.size() != in_stream) cut.channels = names;
+    cuts.push_back(std::move(cut));
   }
   std::sort(cuts.begin(), cuts.end(), [](const auto& x, const auto& y) {
     return std::tie(x.start_s, x.end_s, x.stream) < std::tie(y.start_s, y.end_s, y.stream);

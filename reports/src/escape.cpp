@@ -2,6 +2,7 @@
 #include <string>
 #include <string_view>
 
+#include "anemone/logger/export.hpp"
 #include "anemone/reports/writers.hpp"
 
 namespace anemone::reports {
@@ -148,16 +149,7 @@ std::string escape_markdown(std::string_view text) {
   return out;
 }
 
-std::string csv_field(std::string_view text) {
-  if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
-  std::string out = "\"";
-  for (char c : text) {
-    if (c == '"') out += '"';
-    out += c;
-  }
-  out += '"';
-  return out;
-}
+std::string csv_field(std::string_view text) { return logger::csv_field(text); }
 
 std::string slug(std::string_view text) {
   std::string out;

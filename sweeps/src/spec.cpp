@@ -44,12 +44,13 @@ class Reader : public logger::TomlChecker {
     fail(&n, where, "expected a number, a string or a boolean");
   }
 
-  // A string, or an array of strings joined by ',' (channel lists as on the command line).
+  // A string, or an array of strings as one list value (analysis::join_option_list: channel
+  // lists as on the command line, a name holding ',' quoted).
   std::string list_text(const toml::node& n, const std::string& where) const {
     if (const auto* a = n.as_array()) {
-      std::string text;
-      for (const auto& item : *a) text += (text.empty() ? "" : ",") + scalar_text(item, where);
-      return text;
+      std::vector<std::string> items;
+      for (const auto& item : *a) items.push_back(scalar_text(item, where));
+      return an::join_option_list(items);
     }
     return scalar_text(n, where);
   }

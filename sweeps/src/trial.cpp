@@ -43,14 +43,8 @@ std::string train_command(const an::TrainOptionValues& given, const Fold& fold) 
     if (info.flag) {
       if (it->second == "true") cmd += " --" + info.name;
     } else if (info.repeatable) {
-      std::string item;
-      for (char c : it->second + ",") {
-        if (c == ',') {
-          if (!item.empty()) cmd += option_text(info.name, item);
-          item.clear();
-        } else {
-          item.push_back(c);
-        }
+      for (const auto& item : an::split_option_list(it->second)) {
+        cmd += option_text(info.name, an::join_option_list({item}));
       }
     } else {
       cmd += option_text(info.name, it->second);

@@ -618,8 +618,8 @@ TEST_CASE("a failure while writing rolls back the mission the import created", "
   fx.file("f.csv", "t,a,b\n0,1,2\n");
   const std::string before = fx.snapshot();
   // The files parse; the store then refuses the mission name inside the write transaction.
-  CHECK(fx.error(kSimple, std::string("bad\x01name")) ==
-        "a mission name must not contain control characters");
+  CHECK(fx.error(kSimple, std::string("bad\0name", 8)) ==
+        "a mission name must not contain a NUL byte");
   CHECK(fx.snapshot() == before);
 }
 

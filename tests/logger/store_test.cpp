@@ -90,7 +90,11 @@ TEST_CASE("mission names are unique and validated", "[logger][store]") {
   store.create_mission({"a", "", "", "", ""});
   CHECK_THROWS_WITH(store.create_mission({"a", "", "", "", ""}), Catch::Contains("already exists"));
   CHECK_THROWS_AS(store.create_mission({"", "", "", "", ""}), Error);
-  CHECK_THROWS_AS(store.create_mission({"bad\nname", "", "", "", ""}), Error);
+  CHECK_THROWS_AS(store.create_mission({std::string("nul\0name", 8), "", "", "", ""}), Error);
+  // Names are data: a line break, quotes and markup are kept verbatim.
+  const std::string odd = "two\nlines 'q' \"x\" <b>|,/..";
+  store.create_mission({odd, "", "", "", ""});
+  CHECK(store.get_mission(odd).meta.name == odd);
   CHECK_THROWS_WITH(store.get_mission("nope"), Catch::Contains("no mission named 'nope'"));
 }
 

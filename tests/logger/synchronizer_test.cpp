@@ -277,7 +277,7 @@ TEST_CASE("a channel whose readings stop for longer than max-gap splits like a s
   CHECK(ds.segments[1].start_s == 2.0);
   CHECK(ds.segments[1].samples() == 2);  // 2.0, 2.5
   REQUIRE(ds.report.cuts.size() == 1);
-  CHECK(ds.report.cuts[0].channels == "depth");
+  CHECK(ds.report.cuts[0].channels == std::vector<std::string>{"depth"});
   CHECK(ds.report.streams[0].non_finite == 2);
   CHECK(ds.report.streams[0].samples_dropped == 0);  // heading was read in every row
   // The notes say which channel and why.
@@ -444,4 +444,49 @@ TEST_CASE("a mission whose streams never overlap has no segment and says so", "[
   f.rows(c, {0, 500}, {{1.0}, {2.0}});
   f.rows(s, {3000, 3500}, {{1.0}, {2.0}});
   CHECK_THROWS_WITH(f.sync(at(10.0)), Catch::Contains("no segment is left"));
+}
+
+// Regression: the cut key was the text "stream|a|b" parsed back, so a stream named "nav|state"
+// became a cut on a stream "nav" at a garbage time (undefined behaviour in the parse).
+TEST_CASE("stream and channel names holding separators are kept verbatim in cuts",
+          "[logger][sync][names]") {
+  Fixture f;
+  const std::string stream = "nav|state,\"x\"/../<b>\nü";
+  const std::string channel = "depth|1,\"m\"";
+  auto nav = f.stream("nav", false, {state("depth")});
+  auto odd = f.stream(stream, false, {state(channel), angle("heading|2")});
+  f.rows(nav, {0, 500, 1000, 1500, 2000, 2500}, {{0.0}, {0.5}, {1.0}, {1.5}, {2.0}, {2.5}});
+  // `channel` has no reading from 0.5 to 2.0 s while heading|2 keeps arriving.
+  f.rows(odd, {0, 500, 1000, 1500, 2000, 2500},
+         {{0.0, 10.0}, {0.5, 11.0}, {kNaN, 12.0}, {kNaN, 13.0}, {2.0, 14.0}, {2.5, 15.0}});
+  Dataset ds = f.sync(at(2.0));
+  REQUIRE(ds.report.cuts.size() == 1);
+  CHECK(ds.report.cuts[0].stream == stream);
+  CHECK(ds.report.cuts[0].start_s == 0.5);
+  CHECK(ds.report.cuts[0].end_s == 2.0);
+  CHECK(ds.report.cuts[0].channels == std::vector<std::string>{channel});
+  REQUIRE(ds.segments.size() == 2);
+
+  // Stored and loaded back, the names are still the same strings.
+  save_dataset(f.store, f.mission, ds);
+  const Dataset loaded = load_dataset(f.store, f.mission, ds.hash);
+  REQUIRE(loaded.report.cuts.size() == 1);
+  CHECK(loaded.report.cuts[0].stream == stream);
+  CHECK(loaded.report.cuts[0].channels == std::vector<std::string>{channel});
+  CHECK(loaded.report.streams.at(1).stream == stream);
+}
+
+TEST_CASE("two streams' holes at the same times are two cuts, each on its own stream",
+          "[logger][sync][names]") {
+  Fixture f;
+  auto a = f.stream("a|1", false, {state("x")});
+  auto b = f.stream("a", false, {state("1|x")});
+  f.rows(a, {0, 500, 2000, 2500}, {{0.0}, {0.5}, {2.0}, {2.5}});
+  f.rows(b, {0, 500, 2000, 2500}, {{0.0}, {0.5}, {2.0}, {2.5}});
+  Dataset ds = f.sync(at(2.0));
+  REQUIRE(ds.report.cuts.size() == 2);
+  CHECK(ds.report.cuts[0].stream == "a");
+  CHECK(ds.report.cuts[1].stream == "a|1");
+  CHECK(ds.report.cuts[0].channels.empty());
+  CHECK(ds.report.cuts[1].channels.empty());
 }

@@ -77,12 +77,20 @@ struct TrainOptionInfo {
   std::string help;
   std::vector<std::string> choices;  // the accepted values, when a fixed set
   bool flag = false;                 // takes no value on the command line ("true" / "false")
-  bool repeatable = false;           // given several times; the values joined by ','
+  bool repeatable = false;           // given several times; joined by join_option_list
 };
 const std::vector<TrainOptionInfo>& train_option_table();
 
 // Option values as text: name -> value.
 using TrainOptionValues = std::map<std::string, std::string>;
+
+// A list (channel names, sizes, STREAM=CLOCK items) as one option value: the items joined by
+// ','; an item holding ',', '"' or spaces at either end is written in double quotes, a quote
+// inside doubled, as in CSV. Names are data: any non-empty name round-trips,
+// split_option_list(join_option_list(v)) == v. Unquoted items are trimmed of spaces and empty
+// ones dropped ("a, b," is {"a", "b"}); Error on an unterminated quote or text after one.
+std::string join_option_list(const std::vector<std::string>& items);
+std::vector<std::string> split_option_list(std::string_view text);
 
 // Every option of the table with its value, the given ones canonicalized (numbers as
 // format_double writes them, lists without spaces) and the rest at their defaults, so that two

@@ -102,9 +102,9 @@ struct SyncReport {
     double start_s = 0.0;  // hole between these times (mission time)
     double end_s = 0.0;
     std::string stream;
-    // Channels of the stream with this hole, comma-separated; empty when every used channel of
-    // the stream has it (a hole in the stream's rows).
-    std::string channels;
+    // Channels of the stream with this hole; empty when every used channel of the stream has it
+    // (a hole in the stream's rows).
+    std::vector<std::string> channels;
   };
   std::vector<Cut> cuts;
   std::int64_t grid_points_total = 0;  // points of the full grid from first to last time

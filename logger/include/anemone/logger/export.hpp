@@ -14,6 +14,8 @@
 #include <filesystem>
 #include <functional>
 #include <ostream>
+#include <string>
+#include <string_view>
 
 #include "anemone/logger/dataset.hpp"
 #include "anemone/logger/store.hpp"
@@ -35,6 +37,10 @@ std::int64_t write_dataset_csv(const Dataset& dataset, std::ostream& out);
 // name), NaN where the row's stream does not carry the channel or had no reading. Values are
 // as stored (angles not unwrapped). Returns the number of data rows written.
 std::int64_t write_raw_csv(MissionStore& store, const MissionInfo& mission, std::ostream& out);
+
+// One CSV field: `text` as is, or in double quotes (quotes doubled, RFC 4180) when it holds a
+// comma, a quote or a line break. The one CSV quoting rule of every CSV anemone writes.
+std::string csv_field(std::string_view text);
 
 // Replaces `path` atomically with what `write` writes: a temporary file in the same folder,
 // flushed and fsync'ed, then renamed over `path`; on any failure the temporary file is removed
