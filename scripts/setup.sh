@@ -17,6 +17,10 @@ if [[ "${ANEMONE_SKIP_INSTALL:-0}" != 1 && $(id -u) -eq 0 ]] &&
   localedef -i pl_PL -f UTF-8 pl_PL.UTF-8
 fi
 
+# ccache (when installed): paths relative to the checkout, so that another clone or worktree of
+# the same sources gets cache hits (the compile commands name absolute paths otherwise).
+export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$PWD}" CCACHE_NOHASHDIR="${CCACHE_NOHASHDIR:-true}"
+
 build_dir="${ANEMONE_BUILD_DIR:-build}"
 cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 targets=()

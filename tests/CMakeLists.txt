@@ -59,7 +59,7 @@ function(anemone_test_suite folder)
 endfunction()
 
 anemone_test_suite(schema anemone::schema)
-anemone_test_suite(logger anemone::logger)
+anemone_test_suite(logger anemone::logger SQLite::SQLite3)
 anemone_test_suite(analysis anemone::analysis)
 anemone_test_suite(sample_missions anemone::sample_missions)
 anemone_test_suite(sweeps anemone::sweeps)

@@ -210,8 +210,12 @@ void Recorder::commit_pending() {
       throw;
     }
   } catch (const Error& e) {
-    // Keep the batch and retry at the next deadline: a busy database or a full disk must not
-    // lose what was received. The status line shows the reason.
+    // Keep the batch and retry at the next deadline: a busy database must not lose what was
+    // received. The status line shows the reason. A storage that refuses writes (full disk,
+    // read-only, I/O error) ends the recording instead (run() says so): retrying would only
+    // grow the batch in memory while the user is not told.
+    const auto* db_error = dynamic_cast<const schema::DatabaseError*>(&e);
+    if (db_error && db_error->is_storage()) storage_error_ = e.what();
     ++failed_commits_;
     commit_error_ = e.what();
     last_commit_ = Clock::now();
@@ -377,6 +381,7 @@ RecorderSummary Recorder::run(int stop_fd, const std::function<std::string()>& s
       commit_pending();
     }
     if (after - last_status_ >= options_.status_interval) emit_status(false);
+    if (!storage_error_.empty()) break;
     if (stop) {
       reason = stop_reason ? stop_reason() : std::string("stop requested");
       break;
@@ -406,6 +411,19 @@ RecorderSummary Recorder::run(int stop_fd, const std::function<std::string()>& s
         read_source(fd_source[k]);
       }
     }
+  }
+  if (!storage_error_.empty()) {
+    const std::int64_t committed = [&] {
+      std::int64_t n = 0;
+      for (const auto& st : streams_) n += st.summary.samples;
+      return n;
+    }();
+    lock_.reset();
+    throw Error("recording stopped: the database cannot be written (" + storage_error_ + "); the " +
+                std::to_string(committed) + " samples committed before stay readable, the last " +
+                std::to_string(pending_) +
+                " received were not stored; the mission stays 'recording' until `anemone check "
+                "--recover` (after freeing space or making the storage writable)");
   }
   commit_pending();
   if (pending_ > 0) {

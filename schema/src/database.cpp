@@ -2,6 +2,9 @@
 
 #include <sqlite3.h>
 
+#include <unistd.h>
+
+#include <filesystem>
 #include <utility>
 
 #include "anemone/schema/migrations.hpp"
@@ -11,7 +14,36 @@ namespace {
 
 std::string describe(sqlite3* db, int rc) {
   std::string message = db ? sqlite3_errmsg(db) : sqlite3_errstr(rc);
+  const int code = db ? sqlite3_extended_errcode(db) : rc;
+  if ((code & 0xff) == SQLITE_READONLY) {
+    message +=
+        " (the database file or its folder is read-only: commands that write need "
+        "writable storage; commands that only read still work)";
+  }
   return message;
+}
+
+// Whether `path` (an existing file) cannot be written, or no file can be created beside it
+// (a read-only file system or bind mount, a folder without write permission).
+bool on_read_only_storage(const std::filesystem::path& path) {
+  const std::filesystem::path folder = path.has_parent_path() ? path.parent_path() : ".";
+  return ::access(path.c_str(), W_OK) != 0 || ::access(folder.c_str(), W_OK) != 0;
+}
+
+// `path` as an SQLite URI with the given query ("file:" + percent-encoded path).
+std::string file_uri(const std::filesystem::path& path, const std::string& query) {
+  std::string uri = "file:";
+  for (char c : std::filesystem::absolute(path).string()) {
+    if (c == '%' || c == '?' || c == '#') {
+      static const char* hex = "0123456789ABCDEF";
+      uri += '%';
+      uri += hex[(static_cast<unsigned char>(c) >> 4) & 0xf];
+      uri += hex[static_cast<unsigned char>(c) & 0xf];
+    } else {
+      uri += c;
+    }
+  }
+  return uri + "?" + query;
 }
 
 }  // namespace
@@ -128,7 +160,24 @@ Database Database::open(const std::filesystem::path& path, const OpenOptions& op
   int flags =
       options.read_only ? SQLITE_OPEN_READONLY : (SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
   sqlite3* raw = nullptr;
-  int rc = sqlite3_open_v2(path.c_str(), &raw, flags | SQLITE_OPEN_NOMUTEX, nullptr);
+  int rc = SQLITE_OK;
+  // On read-only storage a WAL database cannot create its -shm file, so SQLite cannot open it
+  // at all. When no -wal file is left (the last writer closed cleanly or was checkpointed),
+  // the main file holds every commit and nothing can change it: open it immutable, read-only,
+  // so that what was committed stays readable. Writes then fail with SQLITE_READONLY.
+  const bool read_only_storage = exists && on_read_only_storage(path);
+  const bool immutable = read_only_storage && !std::filesystem::exists(path.string() + "-wal", ec);
+  if (read_only_storage && !immutable) {
+    throw Error(path.string() + ": the database is on read-only storage with a write-ahead log (" +
+                path.string() + "-wal) not yet merged into it; copy the database with its -wal " +
+                "file to writable storage to read it");
+  }
+  if (immutable) {
+    rc = sqlite3_open_v2(file_uri(path, "immutable=1").c_str(), &raw,
+                         SQLITE_OPEN_READONLY | SQLITE_OPEN_URI | SQLITE_OPEN_NOMUTEX, nullptr);
+  } else {
+    rc = sqlite3_open_v2(path.c_str(), &raw, flags | SQLITE_OPEN_NOMUTEX, nullptr);
+  }
   Database db(raw, path);
   if (rc != SQLITE_OK) {
     throw Error(path.string() + ": cannot open database: " + describe(raw, rc));
@@ -145,7 +194,12 @@ Database Database::open(const std::filesystem::path& path, const OpenOptions& op
                   "; it was left untouched (use a newer anemone)");
     }
     db.exec("PRAGMA foreign_keys = ON");
-    if (!options.read_only) {
+    if (immutable && version < current_schema_version()) {
+      throw Error(path.string() + ": database has schema version " + std::to_string(version) +
+                  ", older than this anemone's " + std::to_string(current_schema_version()) +
+                  ", on read-only storage; copy it to writable storage to upgrade it");
+    }
+    if (!options.read_only && !immutable) {
       db.exec("PRAGMA journal_mode = WAL");
       db.exec(options.full_sync ? "PRAGMA synchronous = FULL" : "PRAGMA synchronous = NORMAL");
       db.migrate();

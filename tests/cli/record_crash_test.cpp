@@ -8,15 +8,22 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <sched.h>
 #include <signal.h>
+#include <sys/mount.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <random>
 #include <thread>
 
 #include "anemone/logger/store.hpp"
@@ -34,8 +41,9 @@ namespace {
 // A recorder process whose stderr goes to a file, so that it never blocks on a full pipe.
 class RecorderProcess {
  public:
+  // With `wait_listening` false the constructor returns right after the fork (port() is 0).
   RecorderProcess(const anemone::test::TempDir& dir, const std::filesystem::path& db,
-                  const std::string& mission = "m")
+                  const std::string& mission = "m", bool wait_listening = true)
       : err_path_(dir / "record.err") {
     std::vector<std::string> args = {
         anemone::test::anemone_binary().string(),
@@ -48,6 +56,8 @@ class RecorderProcess {
         (anemone::test::source_dir() / "sample_missions/vehicles/rov.toml").string(),
         "--udp",
         "127.0.0.1:0"};
+    // A previous recorder's file must not be read as this one's first line.
+    std::filesystem::remove(err_path_);
     pid_ = ::fork();
     REQUIRE(pid_ >= 0);
     if (pid_ == 0) {
@@ -62,6 +72,7 @@ class RecorderProcess {
       ::execv(argv[0], argv.data());
       ::_exit(127);
     }
+    if (!wait_listening) return;
     // The documented contract: the first line on stderr is "listening on udp HOST:PORT".
     const auto deadline = Clock::now() + 20s;
     while (Clock::now() < deadline) {
@@ -238,6 +249,111 @@ TEST_CASE("a SIGKILL during traffic loses at most the last uncommitted batch, no
   // Both lines of a datagram are committed in the same transaction.
   CHECK(static_cast<std::int64_t>(s.size()) == (stored + 1) / 2);
   CHECK(store.gaps(m.id).empty());  // loopback dropped nothing the recorder saw
+}
+
+// The soak loop (docs/RELIABILITY.md, "Recording"): SIGKILLs at random moments of short
+// recordings under UDP load, one database across all of them as on a vessel that reboots, each
+// kill followed by `check --recover` and PRAGMA integrity_check. CI runs 10 kills;
+// scripts/soak.sh sets ANEMONE_SOAK_RECORDER_KILLS (and ANEMONE_SOAK_SEED to replay a run).
+TEST_CASE("random SIGKILLs of recordings under UDP load lose at most the last batch each",
+          "[cli][record][soak][slow]") {
+  const int kills = anemone::test::env_count("ANEMONE_SOAK_RECORDER_KILLS", 10);
+  const auto seed = static_cast<std::uint32_t>(
+      anemone::test::env_count("ANEMONE_SOAK_SEED", static_cast<int>(std::random_device{}() >> 1)));
+  std::mt19937 rng(seed);
+  INFO("ANEMONE_SOAK_SEED=" << seed);
+  anemone::test::TempDir dir;
+  const auto db_path = dir / "soak.db";
+  constexpr double kBoundMs = 300.0;         // as in the single SIGKILL test above
+  std::map<std::string, std::int64_t> kept;  // mission -> control samples stored
+  double largest_loss_ms = 0.0;              // of data: lost datagrams x 1 ms of vehicle time each
+  double largest_age_ms = 0.0;               // wall time from the oldest lost datagram to the kill
+  int early = 0;
+  for (int k = 0; k < kills; ++k) {
+    const std::string mission = "m" + std::to_string(k);
+    INFO("kill " << k << " of mission " << mission);
+    // One kill in five lands while the recorder starts (opening, migrating, creating).
+    const bool starting = std::uniform_int_distribution<int>(0, 4)(rng) == 0;
+    std::int64_t sent = 0;
+    Clock::time_point killed_at;
+    std::vector<Clock::time_point> sent_at;
+    {
+      RecorderProcess rec(dir, db_path, mission, !starting);
+      if (starting) {
+        ++early;
+        std::this_thread::sleep_for(
+            std::chrono::microseconds(std::uniform_int_distribution<int>(0, 40000)(rng)));
+      } else {
+        Sender tx(rec.port());
+        const int send = std::uniform_int_distribution<int>(50, 1500)(rng);  // 1 ms each
+        sent_at.resize(static_cast<std::size_t>(send));
+        const auto start = Clock::now();
+        for (int seq = 0; seq < send; ++seq) {
+          std::this_thread::sleep_until(start + seq * kPeriod);
+          sent_at[static_cast<std::size_t>(seq)] = Clock::now();
+          tx.send(datagram(seq));
+        }
+        sent = send;
+      }
+      killed_at = Clock::now();
+      rec.signal(SIGKILL);
+      int status = rec.wait(nullptr);
+      if (!WIFSIGNALED(status)) FAIL("the recorder exited by itself: " << rec.stderr_text());
+    }
+    if (!std::filesystem::exists(db_path)) {
+      REQUIRE(starting);  // killed before the database file was created: nothing to lose
+      continue;
+    }
+    auto r = anemone::test::run_anemone({"--db", db_path.string(), "check", "--recover", "--json"});
+    INFO("check --recover: " << r.out << r.err);
+    REQUIRE(r.exit_code == 0);
+    REQUIRE(nlohmann::json::parse(r.out)["ok"] == true);
+
+    auto db = Database::open(db_path);
+    REQUIRE(db.integrity_problems().empty());
+    MissionStore store(db);
+    // Every earlier mission is still there, recovered, with every sample it had.
+    for (const auto& [name, samples] : kept) {
+      auto m = store.get_mission(name);
+      CHECK(m.state == MissionState::Recovered);
+      auto control = store.find_stream(m.id, "control");
+      CHECK((control ? control->samples : 0) == samples);
+    }
+    std::optional<anemone::logger::MissionInfo> m;
+    for (const auto& info : store.list_missions()) {
+      if (info.meta.name == mission) m = info;
+    }
+    if (!m) {
+      REQUIRE(starting);  // killed before the mission was created: nothing to lose
+      continue;
+    }
+    CHECK(m->state == MissionState::Recovered);
+    auto control = store.find_stream(m->id, "control");
+    std::int64_t stored = 0;
+    if (control) {
+      auto batch = store.read(control->id);
+      stored = static_cast<std::int64_t>(batch.size());
+      for (std::int64_t i = 0; i < stored; ++i) {
+        REQUIRE(batch.seq[static_cast<std::size_t>(i)] == i);  // nothing twice, no hole
+      }
+    }
+    kept[mission] = stored;
+    REQUIRE(stored <= sent);
+    if (stored < sent) {
+      largest_loss_ms = std::max(largest_loss_ms, static_cast<double>(sent - stored));
+      const double age = std::chrono::duration<double, std::milli>(
+                             killed_at - sent_at[static_cast<std::size_t>(stored)])
+                             .count();
+      largest_age_ms = std::max(largest_age_ms, age);
+      CHECK(age <= kBoundMs);
+    }
+  }
+  std::printf(
+      "soak recorder: %d SIGKILLs (%d while starting), seed %u: largest loss %.0f ms of data, "
+      "oldest lost datagram sent %.1f ms before its kill (bound %.0f ms); integrity ok after "
+      "each\n",
+      kills, early, seed, largest_loss_ms, largest_age_ms, kBoundMs);
+  std::fflush(stdout);
 }
 
 TEST_CASE("a SIGTERM stops the recorder with every sample committed and the mission closed",
@@ -424,4 +540,178 @@ TEST_CASE("a log read at once through --stdin keeps the vehicle's timeline",
   CHECK(m["timeline"] == "source");
   CHECK(m["duration_s"].get<double>() == Approx(29.99).margin(1e-6));
   CHECK(m["streams"][0]["rate_hz"].get<double>() == Approx(100.0).epsilon(1e-6));
+}
+
+// ---- Disk full and read-only storage (docs/RELIABILITY.md) -----------------------------------
+// As root, chmod does not make a file read-only and nothing fills a large disk quickly, so these
+// tests give the database its own small tmpfs or a read-only bind mount. They need a private
+// mount namespace (unshare(CLONE_NEWNS), as `unshare -m`): this test process enters one, so the
+// mounts are invisible to the rest of the machine and vanish with the process.
+namespace {
+
+// Enters a private mount namespace once; "" when done, else why it is not permitted.
+const std::string& mount_namespace_refusal() {
+  static const std::string why = [] {
+    if (::unshare(CLONE_NEWNS) != 0)
+      return "unshare(CLONE_NEWNS): " + std::string(std::strerror(errno));
+    if (::mount(nullptr, "/", nullptr, MS_REC | MS_PRIVATE, nullptr) != 0) {
+      return "making / private: " + std::string(std::strerror(errno));
+    }
+    return std::string();
+  }();
+  return why;
+}
+
+// A mount undone (lazily) on destruction, before the TempDir that holds it is removed.
+class Mount {
+ public:
+  Mount(const std::filesystem::path& target, const char* source, const char* type,
+        unsigned long flags, const char* data)
+      : target_(target) {
+    std::filesystem::create_directories(target);
+    if (::mount(source, target.c_str(), type, flags, data) != 0) error_ = std::strerror(errno);
+  }
+  ~Mount() {
+    if (error_.empty()) ::umount2(target_.c_str(), MNT_DETACH);
+  }
+  Mount(const Mount&) = delete;
+  Mount& operator=(const Mount&) = delete;
+  const std::string& error() const { return error_; }
+
+ private:
+  std::filesystem::path target_;
+  std::string error_;
+};
+
+// Writes zeros into `path` until the file system is full; returns the bytes written.
+std::int64_t fill(const std::filesystem::path& path) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  REQUIRE(fd >= 0);
+  const std::string chunk(4096, '\0');
+  std::int64_t n = 0;
+  while (true) {
+    const ssize_t w = ::write(fd, chunk.data(), chunk.size());
+    if (w <= 0) break;
+    n += w;
+  }
+  ::close(fd);
+  return n;
+}
+
+std::int64_t control_samples(const std::filesystem::path& db_path, const std::string& mission,
+                             bool read_only) {
+  anemone::schema::OpenOptions options;
+  options.read_only = read_only;
+  auto db = Database::open(db_path, options);
+  CHECK(db.integrity_problems().empty());
+  MissionStore store(db);
+  auto m = store.get_mission(mission);
+  auto control = store.find_stream(m.id, "control");
+  if (!control) return 0;
+  auto batch = store.read(control->id);
+  for (std::size_t i = 0; i < batch.size(); ++i) {
+    REQUIRE(batch.seq[i] == static_cast<std::int64_t>(i));  // every committed sample, in order
+  }
+  return static_cast<std::int64_t>(batch.size());
+}
+
+}  // namespace
+
+TEST_CASE("a full disk stops the recording with a clear message and keeps what was committed",
+          "[cli][record][storage][slow]") {
+  if (!mount_namespace_refusal().empty()) {
+    WARN("SKIPPED: no private mount namespace here (" << mount_namespace_refusal() << ")");
+    return;
+  }
+  anemone::test::TempDir dir;
+  Mount tmpfs(dir / "small", "tmpfs", "tmpfs", 0, "size=4m");
+  if (!tmpfs.error().empty()) {
+    WARN("SKIPPED: cannot mount a tmpfs (" << tmpfs.error() << ")");
+    return;
+  }
+  const auto db_path = dir / "small" / "a.db";
+  RecorderProcess rec(dir, db_path);
+  Sender tx(rec.port());
+  int seq = 0;
+  auto send_for = [&](std::chrono::milliseconds span) {
+    const auto start = Clock::now();
+    for (int i = 0; Clock::now() - start < span; ++i, ++seq) {
+      std::this_thread::sleep_until(start + i * kPeriod);
+      tx.send(datagram(seq));
+    }
+  };
+  send_for(1000ms);
+  const std::int64_t before = control_samples(db_path, "m", true);
+  REQUIRE(before > 0);
+  const std::int64_t filled = fill(dir / "small" / "filler");
+  INFO("filler: " << filled << " bytes");
+  // The recorder must notice and end by itself; 10 s of traffic at most.
+  int status = 0;
+  const auto deadline = Clock::now() + 10s;
+  bool exited = false;
+  while (!exited && Clock::now() < deadline) {
+    send_for(50ms);
+    exited = ::waitpid(rec.pid(), &status, WNOHANG) == rec.pid();
+  }
+  REQUIRE(exited);
+  const std::string err = rec.stderr_text();
+  INFO(err);
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) != 0);
+  CHECK(err.find("recording stopped: the database cannot be written") != std::string::npos);
+  CHECK(err.find("full") != std::string::npos);
+
+  // Still full: what was committed reads back, whole.
+  const std::int64_t kept = control_samples(db_path, "m", true);
+  CHECK(kept >= before);
+  // Space freed: check --recover closes the mission, nothing lost.
+  std::filesystem::remove(dir / "small" / "filler");
+  auto r = anemone::test::run_anemone({"--db", db_path.string(), "check", "--recover", "--json"});
+  INFO(r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(nlohmann::json::parse(r.out)["recovered"] == nlohmann::json::array({"m"}));
+  CHECK(control_samples(db_path, "m", false) == kept);
+  WARN("disk full: " << before << " samples committed before the tmpfs was filled, " << kept
+                     << " kept in all; the recorder said: "
+                     << err.substr(err.rfind("recording stopped")));
+}
+
+TEST_CASE("a read-only database is refused with a clear message and left untouched",
+          "[cli][record][storage]") {
+  if (!mount_namespace_refusal().empty()) {
+    WARN("SKIPPED: no private mount namespace here (" << mount_namespace_refusal() << ")");
+    return;
+  }
+  anemone::test::TempDir dir;
+  const auto folder = dir / "ro";
+  std::filesystem::create_directories(folder);
+  const auto db_path = folder / "a.db";
+  REQUIRE(anemone::test::run_anemone({"--db", db_path.string(), "simulate", "--plan", "transit",
+                                      "--mission", "a", "--duration", "5"})
+              .exit_code == 0);
+  const std::int64_t before = control_samples(db_path, "a", false);
+  REQUIRE(before > 0);
+  // Checkpointed and closed: the file alone holds the database.
+  const std::string bytes = anemone::test::read_file(db_path);
+
+  Mount bind(folder, folder.c_str(), nullptr, MS_BIND, nullptr);
+  REQUIRE(bind.error().empty());
+  Mount ro(folder, nullptr, nullptr, MS_REMOUNT | MS_BIND | MS_RDONLY, nullptr);
+  if (!ro.error().empty()) {
+    WARN("SKIPPED: cannot remount read-only (" << ro.error() << ")");
+    return;
+  }
+  const auto rov = (anemone::test::source_dir() / "sample_missions/vehicles/rov.toml").string();
+  auto r = anemone::test::run_anemone({"--db", db_path.string(), "record", "--mission", "b",
+                                       "--config", rov, "--udp", "127.0.0.1:0"});
+  INFO(r.err);
+  CHECK(r.exit_code != 0);
+  CHECK(r.err.find("read-only") != std::string::npos);
+  // Readable as it was, and not a byte changed.
+  auto show = anemone::test::run_anemone({"--db", db_path.string(), "missions", "--json"});
+  INFO(show.err);
+  CHECK(show.exit_code == 0);
+  CHECK(control_samples(db_path, "a", true) == before);
+  CHECK(anemone::test::read_file(db_path) == bytes);
+  WARN("read-only: record said: " << r.err);
 }

@@ -8,11 +8,15 @@
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <cstdio>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <random>
+#include <set>
 #include <sstream>
 #include <thread>
 
+#include "anemone/schema/database.hpp"
 #include "support.hpp"
 
 using anemone::test::run_anemone;
@@ -277,6 +281,116 @@ TEST_CASE(
   const auto after = results(db);
   REQUIRE(after["trials"].size() == 12);  // none lost, none duplicated
   CHECK(metrics_by_key(after) == reference);
+}
+
+// The soak loop (docs/RELIABILITY.md, "Sweeps"): a small sweep SIGKILLed at random moments,
+// restarted after each kill, then run to its end; no trial lost or duplicated, and the results
+// equal an uninterrupted run's. CI runs 3 kills; scripts/soak.sh sets ANEMONE_SOAK_SWEEP_KILLS.
+TEST_CASE("random SIGKILLs of a sweep never lose or duplicate a trial and change no result",
+          "[cli][sweep][soak][slow]") {
+  const int kills = anemone::test::env_count("ANEMONE_SOAK_SWEEP_KILLS", 3);
+  const auto seed = static_cast<std::uint32_t>(
+      anemone::test::env_count("ANEMONE_SOAK_SEED", static_cast<int>(std::random_device{}() >> 1)));
+  std::mt19937 rng(seed);
+  INFO("ANEMONE_SOAK_SEED=" << seed);
+  anemone::test::TempDir dir;
+  // small.toml cut to 4 trials (2 hidden sizes x 2 IIR orders, one seed), 1000 epochs each.
+  std::string text = anemone::test::read_file(small_spec());
+  auto replace = [&](const std::string& from, const std::string& to) {  // every occurrence
+    REQUIRE(text.find(from) != std::string::npos);
+    for (auto at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size()))
+      text.replace(at, from.size(), to);
+  };
+  replace("epochs = 3000", "epochs = 1000");
+  replace("hidden = [\"4\", \"8\", \"16\"]", "hidden = [\"4\", \"8\"]");
+  replace("seeds = [1, 2]", "seeds = [1]");
+  const auto samples = anemone::test::source_dir() / "sample_missions";
+  replace("../mappings/", (samples / "mappings").string() + "/");
+  replace("\"../transit\"", "\"" + (samples / "transit").string() + "\"");
+  replace("\"../approach\"", "\"" + (samples / "approach").string() + "\"");
+  const auto spec = dir / "soak.toml";
+  anemone::test::write_file(spec, text);
+
+  const auto reference_db = dir / "reference.db";
+  auto ref = run_anemone(
+      {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "1", "--json"});
+  INFO(ref.err);
+  REQUIRE(ref.exit_code == 0);
+  const auto reference = metrics_by_key(results(reference_db));
+  REQUIRE(reference.size() == 4);
+
+  // When a sweep is done the loop goes on with a new database, so that every kill hits work.
+  int databases = 1;
+  auto db = dir / "killed-1.db";
+  std::vector<std::string> args = {anemone::test::anemone_binary().string(),
+                                   "--db",
+                                   db.string(),
+                                   "--quiet",
+                                   "sweep",
+                                   "run",
+                                   spec.string(),
+                                   "--workers",
+                                   "2",
+                                   "--checkpoint-every",
+                                   "0.2"};
+  int landed = 0;    // kills that hit a running sweep
+  int finished = 0;  // runs that ended before their kill
+  for (int k = 0; k < kills; ++k) {
+    INFO("kill " << k << " on " << db.filename());
+    args[2] = db.string();
+    const pid_t pid = ::fork();
+    REQUIRE(pid >= 0);
+    if (pid == 0) {
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+    std::this_thread::sleep_for(
+        std::chrono::milliseconds(std::uniform_int_distribution<int>(50, 1500)(rng)));
+    ::kill(pid, SIGKILL);
+    int status = 0;
+    REQUIRE(::waitpid(pid, &status, 0) == pid);
+    if (WIFSIGNALED(status)) {
+      ++landed;
+    } else {
+      REQUIRE(WIFEXITED(status));
+      REQUIRE(WEXITSTATUS(status) == 0);
+      ++finished;
+    }
+    // After every kill: a whole database, and each trial once (none lost, none twice).
+    auto st = run_anemone({"--db", db.string(), "sweep", "status", "--json"});
+    if (st.exit_code != 0) continue;  // killed before the sweep was stored
+    {
+      auto database = anemone::schema::Database::open(db);
+      REQUIRE(database.integrity_problems().empty());
+    }
+    const auto partial = results(db);
+    REQUIRE(partial["trials"].size() == 4);
+    std::set<std::string> keys;
+    for (const auto& t : partial["trials"]) {
+      keys.insert(t["key"].get<std::string>());
+      if (t["state"] == "done") CHECK(t["metrics"] == reference.at(t["key"]));
+    }
+    CHECK(keys.size() == 4);
+    if (metrics_by_key(partial) == reference) {  // this database's sweep is complete
+      db = dir / ("killed-" + std::to_string(++databases) + ".db");
+    }
+  }
+  auto resumed =
+      run_anemone({"--db", db.string(), "sweep", "run", spec.string(), "--workers", "2", "--json"});
+  INFO(resumed.err);
+  REQUIRE(resumed.exit_code == 0);
+  CHECK(nlohmann::json::parse(resumed.out)["done"] == 4);
+  const auto after = results(db);
+  REQUIRE(after["trials"].size() == 4);
+  CHECK(metrics_by_key(after) == reference);
+  std::printf(
+      "soak sweep: %d SIGKILLs (%d hit a running sweep, %d runs had finished) over %d sweeps, "
+      "seed %u: 4 of 4 trials once each, results equal to the uninterrupted run\n",
+      kills, landed, finished, databases, seed);
+  std::fflush(stdout);
 }
 
 TEST_CASE("a configuration that diverges ends failed with its reason and the rest finish",

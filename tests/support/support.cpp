@@ -61,6 +61,12 @@ CommaLocale::~CommaLocale() {
   std::setlocale(LC_ALL, saved_c_.c_str());
 }
 
+int env_count(const char* name, int fallback) {
+  const char* env = std::getenv(name);
+  if (!env || !*env) return fallback;
+  return std::stoi(env);
+}
+
 std::filesystem::path data_dir() {
   if (const char* env = std::getenv("ANEMONE_DATA_DIR"); env && *env) return env;
   return ANEMONE_DATA_DIR_DEFAULT;

@@ -64,6 +64,10 @@ class CommaLocale {
   bool active_ = false;
 };
 
+// A count for a loop test: the integer in environment variable `name` when set (scripts/soak.sh
+// sets the full counts), else `fallback` (the short count CI runs).
+int env_count(const char* name, int fallback);
+
 // Writes `text` to `path` verbatim (binary mode).
 void write_file(const std::filesystem::path& path, const std::string& text);
 std::string read_file(const std::filesystem::path& path);

@@ -8,7 +8,10 @@
 // commit_interval (200 ms), whichever comes first, also when traffic stops (the wait in poll()
 // ends at the commit deadline). A SIGKILL or a power cut therefore loses at most the samples
 // received during the last commit interval (plus what sat unread in the socket's queue).
-// Nothing is stored twice: a batch is one transaction, appended once.
+// Nothing is stored twice: a batch is one transaction, appended once. A commit that fails for a
+// busy database is retried at the next deadline with the batch kept; one that the storage refuses
+// (disk full, read-only, I/O error) ends run() with an Error saying so, what was committed
+// before untouched and readable.
 //
 // Sequence numbers: per stream, a jump from n to n + k (k > 1) is recorded as a gap of kind
 // Drop with lost = k - 1, from the receive time of n to that of n + k. A number at most 1024
@@ -132,6 +135,7 @@ class Recorder final : public SampleSink {
   std::int64_t commits_ = 0;
   std::int64_t failed_commits_ = 0;
   std::string commit_error_;
+  std::string storage_error_;  // set by a commit the storage refused: run() stops
   bool ran_ = false;
 };
 

@@ -28,6 +28,11 @@ class DatabaseError : public Error {
   int code() const { return code_; }
   bool is_constraint() const { return (code_ & 0xff) == 19; }  // SQLITE_CONSTRAINT
   bool is_busy() const { return (code_ & 0xff) == 5 || (code_ & 0xff) == 6; }
+  // The storage refuses writes: disk full (SQLITE_FULL), read-only file or file system
+  // (SQLITE_READONLY), an I/O error (SQLITE_IOERR_*). Retrying does not help until the user acts.
+  bool is_storage() const {
+    return (code_ & 0xff) == 13 || (code_ & 0xff) == 8 || (code_ & 0xff) == 10;
+  }
 
  private:
   int code_;
