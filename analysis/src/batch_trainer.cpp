@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "anemone/analysis/linear_init.hpp"
 #include "anemone/analysis/random.hpp"
 #include "anemone/schema/error.hpp"
 #include "parallel.hpp"
@@ -12,6 +13,24 @@ namespace anemone::analysis {
 
 std::string_view to_string(OptimizerKind kind) {
   return kind == OptimizerKind::Adam ? "adam" : "lbfgs";
+}
+
+std::string_view to_string(InitKind kind) { return kind == InitKind::Linear ? "linear" : "random"; }
+
+InitKind parse_init_kind(std::string_view text) {
+  if (text == "random") return InitKind::Random;
+  if (text == "linear") return InitKind::Linear;
+  throw Error("unknown initialization '" + std::string(text) + "' (expected linear or random)");
+}
+
+std::string_view to_string(InitialState kind) {
+  return kind == InitialState::Observer ? "observer" : "zero";
+}
+
+InitialState parse_initial_state(std::string_view text) {
+  if (text == "zero") return InitialState::Zero;
+  if (text == "observer") return InitialState::Observer;
+  throw Error("unknown initial state '" + std::string(text) + "' (expected observer or zero)");
 }
 
 OptimizerKind parse_optimizer(std::string_view text) {
@@ -53,6 +72,7 @@ void TrainOptions::Validate() const {
   if (threads < 0) fail("threads must be >= 0 (0: all cores)");
   if (horizon < 0) fail("horizon must be >= 0 samples (0: none)");
   if (anchor_stride < 0) fail("anchor_stride must be >= 0 samples (0: consecutive windows)");
+  if (linear_epochs < 0) fail("linear_epochs must be >= 0 (0: the ARX fit as it is)");
   if (lbfgs.memory < 1) fail("lbfgs memory must be >= 1");
   if (!(adam.beta1 >= 0.0 && adam.beta1 < 1.0 && adam.beta2 >= 0.0 && adam.beta2 < 1.0))
     fail("Adam betas must be in [0, 1)");
@@ -107,7 +127,10 @@ struct SlotResult {
 // Loss (and gradient) of each item in slots, items evaluated in parallel; reduced by the caller.
 class Evaluator {
  public:
-  Evaluator(const DynamicNetwork& network, int threads) : network_(network), pool_(threads) {
+  Evaluator(const DynamicNetwork& network, int threads, InitialState initial_state)
+      : network_(network),
+        pool_(threads),
+        observe_(initial_state == InitialState::Observer && linear_stack(network.spec()) >= 0) {
     workspaces_.resize(static_cast<std::size_t>(threads));
   }
 
@@ -121,10 +144,9 @@ class Evaluator {
           split.windows[static_cast<std::size_t>(items[static_cast<std::size_t>(i)])];
       const Sequence& s = split.train[static_cast<std::size_t>(w.sequence)];
       SlotResult& r = slots_[static_cast<std::size_t>(i)];
-      r.J = network_.loss_and_gradient(
-          s.inputs.middleRows(w.start, w.length), s.outputs.middleRows(w.start, w.length), loss,
-          workspaces_[static_cast<std::size_t>(worker)], gradient ? &r.gradient : nullptr,
-          Coordinates::Theta, nullptr, &r.counted);
+      r.J = run(s.inputs.middleRows(w.start, w.length), s.outputs.middleRows(w.start, w.length),
+                loss, workspaces_[static_cast<std::size_t>(worker)],
+                gradient ? &r.gradient : nullptr, &r.counted);
     });
     return reduce(gradient, counted);
   }
@@ -134,14 +156,29 @@ class Evaluator {
     pool_.run(static_cast<Index>(data.size()), [&](Index i, int worker) {
       const Sequence& s = data[static_cast<std::size_t>(i)];
       SlotResult& r = slots_[static_cast<std::size_t>(i)];
-      r.J = network_.loss_and_gradient(s.inputs, s.outputs, loss,
-                                       workspaces_[static_cast<std::size_t>(worker)], nullptr,
-                                       Coordinates::Theta, nullptr, &r.counted);
+      r.J = run(s.inputs, s.outputs, loss, workspaces_[static_cast<std::size_t>(worker)], nullptr,
+                &r.counted);
     });
     return reduce(nullptr, counted);
   }
 
  private:
+  // One window or part: from a zero state, or with the observer over its warm-up and the loss
+  // over the rest from the observed state (held constant in the gradient, as any initial state).
+  double run(const ConstMatrixRef& inputs, const ConstMatrixRef& outputs, const LossSpec& loss,
+             Workspace& ws, Vector* gradient, Index* counted) const {
+    if (!observe_ || loss.warmup == 0) {
+      return network_.loss_and_gradient(inputs, outputs, loss, ws, gradient, Coordinates::Theta,
+                                        nullptr, counted);
+    }
+    const Index w = loss.warmup, T = inputs.rows();
+    const NetworkState state = observe_state(network_, inputs, outputs, w, ws);
+    LossSpec rest = loss;
+    rest.warmup = 0;
+    return network_.loss_and_gradient(inputs.bottomRows(T - w), outputs.bottomRows(T - w), rest, ws,
+                                      gradient, Coordinates::Theta, &state, counted);
+  }
+
   // The fixed-order reduction that makes results independent of the thread count.
   double reduce(Vector* gradient, Index* counted) {
     double J = 0.0;
@@ -162,6 +199,7 @@ class Evaluator {
 
   const DynamicNetwork& network_;
   detail::WorkerPool pool_;
+  bool observe_ = false;
   std::vector<Workspace> workspaces_;
   std::vector<SlotResult> slots_;
 };
@@ -188,9 +226,9 @@ double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>&
 }
 
 double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>& sequences,
-                     const LossSpec& loss, int threads) {
+                     const LossSpec& loss, int threads, InitialState initial_state) {
   check_shapes(network, sequences);
-  Evaluator evaluator(network, detail::resolve_threads(threads));
+  Evaluator evaluator(network, detail::resolve_threads(threads), initial_state);
   return evaluator.sequences(sequences, loss, nullptr);
 }
 
@@ -214,8 +252,16 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   const bool has_val = !split.validation.empty();
 
   Random random(options.seed);
-  if (!state.started()) {
-    if (options.initialize) network.initialize(random, options.init);
+  // A start that is not a random draw (the linear start, or parameters given) is epoch 0: the
+  // result is never worse than it on the validation parts.
+  const bool fresh = !state.started();
+  const bool score_start = fresh && (options.init_kind == InitKind::Linear || !options.initialize);
+  if (fresh) {
+    if (options.init_kind == InitKind::Linear) {
+      initialize_linear(network, data, options, random);
+    } else if (options.initialize) {
+      network.initialize(random, options.init);
+    }
     state = TrainerState{};
     state.parameters = network.parameters();
   } else {
@@ -231,18 +277,26 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   adam_options.lr = options.lr;
   Adam adam(adam_options, state.adam);
   Lbfgs lbfgs(options.lbfgs, state.lbfgs);
-  Evaluator evaluator(network, threads);
+  Evaluator evaluator(network, threads, options.initial_state);
   std::vector<Index> all(split.windows.size());
   std::iota(all.begin(), all.end(), Index{0});
   const Index batch =
       options.batch_windows == 0 ? static_cast<Index>(all.size()) : options.batch_windows;
+  if (score_start) {
+    const double start = has_val ? evaluator.sequences(split.validation, options.loss(), nullptr)
+                                 : evaluator.windows(split, all, options.loss(), nullptr, nullptr);
+    if (std::isfinite(start)) {
+      state.best_loss = start;
+      state.best_parameters = x;
+    }
+  }
 
   auto finish = [&](TrainStatus status, std::string message) {
     summary.status = status;
     summary.message = std::move(message);
     summary.epochs_run = static_cast<int>(state.epoch);
     summary.best_epoch = static_cast<int>(state.best_epoch);
-    summary.best_loss = state.best_epoch > 0 ? state.best_loss : summary.best_loss;
+    summary.best_loss = std::isfinite(state.best_loss) ? state.best_loss : summary.best_loss;
     summary.curve = state.curve;
     summary.seconds = state.seconds;
     if (!state.curve.train.empty()) {

@@ -171,13 +171,20 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
   std::int64_t layers = static_cast<std::int64_t>(c.spec.layers.size());
   size_field(ar, "layer_count", layers);
   if constexpr (Ar::is_loading::value) c.spec.layers.resize(static_cast<std::size_t>(layers));
-  for (LayerSpec& l : c.spec.layers) {
+  auto layer = [&](LayerSpec& l) {
     ar& make_nvp("neurons", l.neurons);
     ar& make_nvp("P", l.P);
     ar& make_nvp("Q", l.Q);
     enumeration(ar, "activation", l.activation);
     ar& make_nvp("bias", l.bias);
     ar& make_nvp("single_input", l.single_input);
+  };
+  for (LayerSpec& l : c.spec.layers) layer(l);
+  if (version >= 3) {  // the linear bypass stack (train --init linear)
+    std::int64_t bypass = static_cast<std::int64_t>(c.spec.bypass.size());
+    size_field(ar, "bypass_layer_count", bypass);
+    if constexpr (Ar::is_loading::value) c.spec.bypass.resize(static_cast<std::size_t>(bypass));
+    for (LayerSpec& l : c.spec.bypass) layer(l);
   }
   vector(ar, "parameters", c.parameters);
   // Normalization.
@@ -212,6 +219,11 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
   scalar(ar, "init_theta_range", o.init.theta_range);
   scalar(ar, "init_b_scale", o.init.b_scale);
   scalar(ar, "init_g", o.init.g);
+  if (version >= 3) {
+    enumeration(ar, "init_kind", o.init_kind);
+    ar& make_nvp("linear_epochs", o.linear_epochs);
+    enumeration(ar, "initial_state", o.initial_state);
+  }
   scalar(ar, "adam_lr", o.adam.lr);
   scalar(ar, "adam_beta1", o.adam.beta1);
   scalar(ar, "adam_beta2", o.adam.beta2);

@@ -25,18 +25,16 @@ std::vector<std::string> split_keep_empty(const std::string& text, char sep) {
   return items;
 }
 
-}  // namespace
-
-NetworkSpec parse_layers(const std::string& text, int inputs,
-                         const std::vector<std::string>& output_names) {
+// One stack of layers ("16:2:2,2:2:2"); `what` is "layer" or "bypass layer" in messages.
+std::vector<LayerSpec> parse_stack(const std::string& text, const char* what) {
   const std::vector<std::string> items = split_keep_empty(text, ',');
   if (items.size() == 1 && items[0].empty()) {
-    throw Error(std::string("--layers needs at least one layer, ") + kLayerGrammar);
+    throw Error(std::string("--layers needs at least one ") + what + ", " + kLayerGrammar);
   }
-  NetworkSpec spec;
-  spec.inputs = inputs;
+  std::vector<LayerSpec> stack;
   for (std::size_t l = 0; l < items.size(); ++l) {
-    const std::string where = "--layers: layer " + std::to_string(l) + " ('" + items[l] + "'): ";
+    const std::string where =
+        std::string("--layers: ") + what + " " + std::to_string(l) + " ('" + items[l] + "'): ";
     const std::vector<std::string> fields = split_keep_empty(items[l], ':');
     if (items[l].empty() || fields.size() < 3) {
       throw Error(where + "expected " + kLayerGrammar + ", e.g. 16:2:2:tanh");
@@ -73,8 +71,21 @@ NetworkSpec parse_layers(const std::string& text, int inputs,
                     "' (expected tanh, identity, nobias or single)");
       }
     }
-    spec.layers.push_back(layer);
+    stack.push_back(layer);
   }
+  return stack;
+}
+
+}  // namespace
+
+NetworkSpec parse_layers(const std::string& text, int inputs,
+                         const std::vector<std::string>& output_names) {
+  const std::vector<std::string> stacks = split_keep_empty(text, '+');
+  if (stacks.size() > 2) throw Error("--layers: at most one '+' (the main stack + the bypass)");
+  NetworkSpec spec;
+  spec.inputs = inputs;
+  spec.layers = parse_stack(stacks[0], "layer");
+  if (stacks.size() == 2) spec.bypass = parse_stack(stacks[1], "bypass layer");
   const int n_out = spec.outputs();
   if (n_out != static_cast<int>(output_names.size())) {
     throw Error("--layers: the last layer (the output layer) has " + std::to_string(n_out) +
@@ -92,8 +103,14 @@ NetworkSpec parse_layers(const std::string& text, int inputs,
 
 std::string layers_text(const NetworkSpec& spec) {
   std::string text;
-  for (const auto& l : spec.layers) {
-    if (!text.empty()) text += ',';
+  for (std::size_t i = 0; i < spec.layers.size() + spec.bypass.size(); ++i) {
+    const bool bypass = i >= spec.layers.size();
+    const LayerSpec& l = bypass ? spec.bypass[i - spec.layers.size()] : spec.layers[i];
+    if (i == spec.layers.size()) {
+      text += '+';
+    } else if (!text.empty()) {
+      text += ',';
+    }
     text += std::to_string(l.neurons) + ':' + std::to_string(l.P) + ':' + std::to_string(l.Q) +
             ':' + std::string(to_string(l.activation));
     if (!l.bias) text += ":nobias";

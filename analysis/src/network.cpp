@@ -38,19 +38,26 @@ void NetworkSpec::Validate() const {
   if (inputs < 1)
     throw Error("network needs at least one input (got " + std::to_string(inputs) + ")");
   if (layers.empty()) throw Error("network needs at least one layer (the output layer)");
-  int m = inputs;
-  for (std::size_t l = 0; l < layers.size(); ++l) {
-    const LayerSpec& s = layers[l];
-    const std::string where = "layer " + std::to_string(l) + ": ";
-    if (s.neurons < 1) throw Error(where + "needs at least one neuron");
-    if (s.P < 0 || s.Q < 0)
-      throw Error(where + "orders must be >= 0 (got P=" + std::to_string(s.P) +
-                  ", Q=" + std::to_string(s.Q) + ")");
-    if (s.single_input && s.neurons != m)
-      throw Error(where + "a single-input layer needs one neuron per input (" + std::to_string(m) +
-                  "), got " + std::to_string(s.neurons));
-    m = s.neurons;
-  }
+  auto check = [&](const std::vector<LayerSpec>& stack, const std::string& prefix) {
+    int m = inputs;
+    for (std::size_t l = 0; l < stack.size(); ++l) {
+      const LayerSpec& s = stack[l];
+      const std::string where = prefix + "layer " + std::to_string(l) + ": ";
+      if (s.neurons < 1) throw Error(where + "needs at least one neuron");
+      if (s.P < 0 || s.Q < 0)
+        throw Error(where + "orders must be >= 0 (got P=" + std::to_string(s.P) +
+                    ", Q=" + std::to_string(s.Q) + ")");
+      if (s.single_input && s.neurons != m)
+        throw Error(where + "a single-input layer needs one neuron per input (" +
+                    std::to_string(m) + "), got " + std::to_string(s.neurons));
+      m = s.neurons;
+    }
+  };
+  check(layers, "");
+  check(bypass, "bypass ");
+  if (!bypass.empty() && bypass.back().neurons != outputs())
+    throw Error("the bypass's last layer has " + std::to_string(bypass.back().neurons) +
+                " neuron(s); it needs one per output (" + std::to_string(outputs()) + ")");
 }
 
 NetworkSpec make_network_spec(const ArchitectureOptions& o) {
@@ -153,9 +160,13 @@ std::vector<std::complex<double>> polynomial_roots(const ConstVectorRef& a) {
 
 DynamicNetwork::DynamicNetwork(NetworkSpec spec) : spec_(std::move(spec)) {
   spec_.Validate();
+  std::vector<LayerSpec> all = spec_.layers;
+  all.insert(all.end(), spec_.bypass.begin(), spec_.bypass.end());
   int m = spec_.inputs;
   Index offset = 0;
-  for (const LayerSpec& s : spec_.layers) {
+  for (std::size_t l = 0; l < all.size(); ++l) {
+    const LayerSpec& s = all[l];
+    if (static_cast<int>(l) == bypass_begin()) m = spec_.inputs;  // the bypass reads the inputs
     Layer L;
     L.spec = s;
     L.inputs = m;
@@ -398,6 +409,10 @@ void DynamicNetwork::forward(Workspace& ws, Index T, const NetworkState* initial
   const double* X = ws.input.data();
   int in_stride = padded(spec_.inputs);
   for (std::size_t l = 0; l < layers_.size(); ++l) {
+    if (static_cast<int>(l) == bypass_begin()) {  // the bypass stack reads the inputs too
+      X = ws.input.data();
+      in_stride = padded(spec_.inputs);
+    }
     const Layer& L = layers_[l];
     Workspace::Layer& S = ws.layers[l];
     const simd::LayerParams p = pack(L, in_stride, S);
@@ -416,6 +431,16 @@ void DynamicNetwork::forward(Workspace& ws, Index T, const NetworkState* initial
     X = y;
     in_stride = p.stride;
   }
+}
+
+const double* DynamicNetwork::output(Workspace& ws, Index T) const {
+  const double* main = ws.layers[static_cast<std::size_t>(bypass_begin()) - 1].y.data();
+  if (!has_bypass()) return main;
+  const double* bypass = ws.layers.back().y.data();
+  const std::size_t n = static_cast<std::size_t>(padded(outputs()) * T);
+  double* sum = ws.output.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) sum[i] = main[i] + bypass[i];
+  return sum;
 }
 
 Matrix DynamicNetwork::simulate(const ConstMatrixRef& inputs, NetworkState* state) const {
@@ -437,10 +462,9 @@ void load_inputs(const ConstMatrixRef& inputs, Workspace& ws) {
     for (Index i = nu; i < s; ++i) X[k * s + i] = 0.0;
 }
 
-// The network's outputs (the last layer's y) as T x n_y.
-void read_outputs(const Workspace& ws, const Layer& last, Index T, MatrixRef out) {
-  const Index n = last.spec.neurons, s = padded(static_cast<int>(n));
-  const double* y = ws.layers.back().y.data();
+// The network's outputs (`y`, DynamicNetwork::output()) as T x n_y.
+void read_outputs(const double* y, Index T, MatrixRef out) {
+  const Index n = out.cols(), s = padded(static_cast<int>(n));
   for (Index k = 0; k < T; ++k)
     for (Index j = 0; j < n; ++j) out(k, j) = y[k * s + j];
 }
@@ -486,7 +510,7 @@ Matrix DynamicNetwork::simulate(const ConstMatrixRef& inputs, Workspace& ws,
     load_inputs(inputs.middleRows(k0, n), ws);
     forward(ws, n, carried);
     if (carried) save_state(layers_, ws, n, *carried);
-    read_outputs(ws, layers_.back(), n, out.middleRows(k0, n));
+    read_outputs(output(ws, n), n, out.middleRows(k0, n));
     k0 += n;
   } while (k0 < T);
   return out;
@@ -502,19 +526,20 @@ double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
   const Index T = inputs.rows();
   load_inputs(inputs, ws);
   forward(ws, T, initial);
+  const double* y = output(ws, T);
   if (run_outputs) {
     run_outputs->resize(T, outputs());
-    read_outputs(ws, layers_.back(), T, *run_outputs);
+    read_outputs(y, T, *run_outputs);
   }
 
   // Residual r = y - y_d; the loss adjoint ybar = dJ/dy. Anchored: within the window from k0
   // the compared output is y(k) - y(k0) + y_d(k0), so the residual is r(k) - r(k0).
   const Index ny = outputs(), sy = padded(static_cast<int>(ny));
-  const double* y = ws.layers.back().y.data();
   const bool need_gradient = gradient != nullptr;
+  const std::size_t main_last = static_cast<std::size_t>(bypass_begin()) - 1;
   double* ybar = nullptr;
   if (need_gradient) {
-    ybar = ws.layers.back().ybar.reserve(static_cast<std::size_t>(sy * T));
+    ybar = ws.layers[main_last].ybar.reserve(static_cast<std::size_t>(sy * T));
     std::fill(ybar, ybar + sy * T, 0.0);
   }
   double J = 0.0;
@@ -545,6 +570,10 @@ double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
   }
   if (counted) *counted = count;
   if (!need_gradient) return J;
+  if (has_bypass()) {  // y is the sum of both stacks' outputs: both get the same adjoint
+    double* bypass_ybar = ws.layers.back().ybar.reserve(static_cast<std::size_t>(sy * T));
+    std::copy(ybar, ybar + sy * T, bypass_ybar);
+  }
 
   gradient->setZero(parameter_count_);
   Vector& grad = *gradient;
@@ -552,12 +581,14 @@ double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
     const Layer& L = layers_[l];
     const Offsets& o = offsets_[l];
     Workspace::Layer& S = ws.layers[l];
-    const int in_stride = l == 0 ? padded(spec_.inputs) : padded(layers_[l - 1].spec.neurons);
+    // The first layer of a stack (main or bypass) reads the inputs, whose adjoint is not needed.
+    const bool first = l == 0 || l == bypass_begin();
+    const int in_stride = first ? padded(spec_.inputs) : padded(layers_[l - 1].spec.neurons);
     const simd::LayerParams p = describe(L, in_stride, S);  // packed by forward()
     const Index n = p.n, s = p.stride, P = p.P, Q = p.Q, D = std::max(P, Q);
-    const double* X = l == 0 ? ws.input.data() : ws.layers[l - 1].y.data();
+    const double* X = first ? ws.input.data() : ws.layers[l - 1].y.data();
     double* prev_ybar =
-        l > 0 ? ws.layers[l - 1].ybar.reserve(static_cast<std::size_t>(in_stride * T)) : nullptr;
+        first ? nullptr : ws.layers[l - 1].ybar.reserve(static_cast<std::size_t>(in_stride * T));
     simd::BackwardBuffers buffers{X,
                                   S.phi.data(),
                                   S.gamma.data(),

@@ -87,8 +87,10 @@ void push_front(std::vector<T>& hist, const T& value) {
 Vector OnlineTrainer::advance(const ConstVectorRef& input) {
   const bool recursive = options_.variant == OnlineVariant::Recursive;
   const std::vector<Layer>& layers = network_.layers();
+  const std::size_t bypass = static_cast<std::size_t>(network_.bypass_begin());
   Vector x = input;
   for (std::size_t l = 0; l < layers.size(); ++l) {
+    if (l == bypass) x = input;  // the bypass stack reads the inputs too
     const Layer& L = layers[l];
     LayerState& s = layers_[l];
     const Index P = L.spec.P, Q = L.spec.Q;
@@ -174,6 +176,9 @@ Vector OnlineTrainer::advance(const ConstVectorRef& input) {
     output_sensitivities_(j, o.g + j) = s.fprime[j] * s.gamma_now[j];
   }
   ++steps_;
+  // With a bypass the network's output is the sum of both stacks' outputs (output_sensitivities_
+  // holds the bypass's last layer's, as the header says of the last layer).
+  if (network_.has_bypass()) return layers_[bypass - 1].y + s.y;
   return s.y;
 }
 
@@ -182,12 +187,17 @@ void OnlineTrainer::adapt(const ConstVectorRef& measured) {
   const Index nl = static_cast<Index>(layers.size());
   // Backward pass of deltas through the instantaneous b0 path (eqs. 19-20), all with the
   // parameters of step k.
-  layers_.back().ebar = measured - layers_.back().y;
+  // With a bypass both stacks' output layers see the error of the summed output.
+  const Index bypass = network_.bypass_begin();
+  Vector output = layers_[static_cast<std::size_t>(bypass - 1)].y;
+  if (network_.has_bypass()) output += layers_.back().y;
+  layers_.back().ebar = measured - output;
+  layers_[static_cast<std::size_t>(bypass - 1)].ebar = layers_.back().ebar;
   for (Index l = nl - 1; l >= 0; --l) {
     const Layer& L = layers[static_cast<std::size_t>(l)];
     LayerState& s = layers_[static_cast<std::size_t>(l)];
     s.delta = s.ebar.cwiseProduct(s.fprime).cwiseProduct(L.g);
-    if (l > 0) {
+    if (l > 0 && l != bypass) {  // a stack's first layer reads the inputs
       const Vector db0 = s.delta.cwiseProduct(L.B.col(0));
       LayerState& prev = layers_[static_cast<std::size_t>(l - 1)];
       if (L.spec.single_input) {

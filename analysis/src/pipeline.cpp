@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "anemone/analysis/linear_init.hpp"
 #include "anemone/analysis/random.hpp"
 #include "anemone/schema/error.hpp"
 #include "anemone/schema/numbers.hpp"
@@ -199,6 +200,21 @@ const std::vector<OptionDef>& option_defs() {
         def("online-variant", "KIND", "recursive",
             "Online trainer: truncated (the paper) or recursive (exact sensitivities)",
             Kind::Choice, {"truncated", "recursive"}),
+        def("init", "KIND", "",
+            "How training starts: linear (the batch trainer's default: the best linear model "
+            "of the training data in a linear bypass, the layers' output at zero; "
+            "docs/engine.md) or random (every parameter drawn from --seed; the online "
+            "trainer's default)",
+            Kind::Choice, {"linear", "random"}),
+        def("initial-state", "KIND", "",
+            "Filter state at the start of each window and evaluated segment: observer (the "
+            "default with --init linear: the linear bypass tracks the measured outputs over the "
+            "warm-up, docs/engine.md) or zero",
+            Kind::Choice, {"observer", "zero"}),
+        def("linear-epochs", "INT", int_text(t.linear_epochs),
+            "--init linear: L-BFGS iterations refining the ARX fit on the training loss "
+            "(output error; 0: the ARX fit as it is)",
+            Kind::Int),
         def("optimizer", "KIND", "adam", "adam or lbfgs", Kind::Choice, {"adam", "lbfgs"}),
         def("lr", "NUMBER", format_double(t.lr), "Adam step size", Kind::Number),
         def("epochs", "INT", int_text(t.epochs), "Maximum epochs (early stopping may end sooner)",
@@ -412,6 +428,9 @@ TrainOptionValues resolve_train_options(const TrainOptionValues& given) {
   for (const auto& d : option_defs()) {
     if (!out.contains(d.info.name)) out[d.info.name] = d.info.default_value;
   }
+  if (out["init"].empty()) out["init"] = out["trainer"] == "online" ? "random" : "linear";
+  if (out["initial-state"].empty())
+    out["initial-state"] = out["init"] == "linear" ? "observer" : "zero";
   if (out["max-gap"].empty()) {
     const double rate = *parse_double(out["rate"]);
     // 1 s as for `sync`, but never less than 3 grid periods, so that slowly sampled data (the
@@ -468,6 +487,17 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   o.patience = integer("patience");
   o.clip_norm = num("clip");
   o.seed = static_cast<std::uint64_t>(*parse_int(v.at("seed")));
+  o.init_kind = parse_init_kind(v.at("init"));
+  o.linear_epochs = integer("linear-epochs");
+  o.initial_state = parse_initial_state(v.at("initial-state"));
+  if (o.initial_state == InitialState::Observer && o.init_kind != InitKind::Linear)
+    throw Error(
+        "--initial-state observer needs --init linear (the observer runs the linear "
+        "bypass)");
+  if (o.init_kind == InitKind::Linear && job.trainer == TrainerKind::Online)
+    throw Error(
+        "--init linear needs the batch trainer (the online trainer starts with "
+        "--init random)");
   o.Validate();
   return job;
 }
@@ -493,11 +523,18 @@ nlohmann::json exclusions_json(const std::vector<TimeRange>& exclude) {
 }  // namespace
 
 NetworkSpec network_spec(const TrainJob& job) {
-  if (job.layers) {
-    return parse_layers(*job.layers, static_cast<int>(job.dataset.inputs.size()),
-                        job.dataset.outputs);
+  NetworkSpec spec = job.layers
+                         ? parse_layers(*job.layers, static_cast<int>(job.dataset.inputs.size()),
+                                        job.dataset.outputs)
+                         : make_network_spec(job.architecture);
+  if (job.options.init_kind == InitKind::Linear) {
+    if (!spec.bypass.empty())
+      throw Error(
+          "--layers with a '+' bypass needs --init random (--init linear adds its own "
+          "linear bypass)");
+    spec.bypass = linear_bypass(spec.inputs, spec.outputs());
   }
-  return make_network_spec(job.architecture);
+  return spec;
 }
 
 ModelFile new_model(const TrainJob& job, const SequenceSet& data,
@@ -655,11 +692,21 @@ TrainSummary fit_model(ModelFile& model, const SequenceSet& data, const TrainCal
 
 // ---- Evaluation ------------------------------------------------------------------------------
 
-std::vector<Matrix> simulate_model(const ModelFile& model, const SequenceSet& data) {
+std::vector<Matrix> simulate_model(const ModelFile& model, const SequenceSet& data,
+                                   std::optional<double> warmup_s) {
   DynamicNetwork network = model.network();
+  const bool observe = model.options.initial_state == InitialState::Observer;
+  const Index warmup =
+      observe ? static_cast<Index>(
+                    std::llround(warmup_s.value_or(default_warmup_s(data.rate_hz)) * data.rate_hz))
+              : 0;
   std::vector<Matrix> out;
   for (std::size_t s = 0; s < data.segments(); ++s) {
-    Matrix y = network.simulate(model.normalization.normalize_inputs(data.inputs[s]));
+    const Matrix u = model.normalization.normalize_inputs(data.inputs[s]);
+    const Matrix y =
+        warmup > 0 ? simulate_observed(
+                         network, u, model.normalization.normalize_outputs(data.outputs[s]), warmup)
+                   : network.simulate(u);
     out.push_back(model.normalization.denormalize_outputs(y));
   }
   return out;
@@ -698,11 +745,12 @@ EvalMode parse_eval_mode(std::string_view text) {
 }
 
 std::vector<Matrix> model_output(const std::vector<ModelFile>& models, const SequenceSet& data,
-                                 EvalMode mode, const OnlineOptions& online) {
+                                 EvalMode mode, const OnlineOptions& online,
+                                 std::optional<double> warmup_s) {
   std::vector<std::vector<Matrix>> outputs;
   for (const auto& m : models) {
     outputs.push_back(mode == EvalMode::Prediction ? predict_online(m, data, online)
-                                                   : simulate_model(m, data));
+                                                   : simulate_model(m, data, warmup_s));
   }
   return ensemble_mean(std::move(outputs));
 }

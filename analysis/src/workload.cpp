@@ -30,7 +30,10 @@ Sequence synthetic_sequence(Index samples, std::uint64_t seed) {
 double flops_per_step(const NetworkSpec& spec) {
   double flops = 0;
   int m = spec.inputs;
-  for (const auto& layer : spec.layers) {
+  for (std::size_t l = 0; l < spec.layers.size() + spec.bypass.size(); ++l) {
+    const bool bypass = l >= spec.layers.size();
+    const LayerSpec& layer = bypass ? spec.bypass[l - spec.layers.size()] : spec.layers[l];
+    if (l == spec.layers.size()) m = spec.inputs;
     const int inputs = layer.single_input ? 1 : m;
     const double per_neuron = 2.0 * inputs + 2.0 * (layer.Q + 1) + 2.0 * layer.P + 1.0 +
                               (layer.activation == Activation::Tanh ? 1.0 : 0.0);

@@ -282,7 +282,8 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
   // Each member's output once: the ensemble is their mean (as model_output averages them), and
   // with several members each one is also evaluated alone, for the spread.
   std::vector<std::vector<an::Matrix>> outputs;
-  for (const auto& m : models) outputs.push_back(an::model_output({m}, data, mode, online));
+  for (const auto& m : models)
+    outputs.push_back(an::model_output({m}, data, mode, online, a.warmup));
   const double horizon_s = an::parse_horizon(a.horizon);
   std::vector<an::EvaluationReport> members;
   if (models.size() > 1) {
@@ -410,7 +411,10 @@ void run_predict(const Context& ctx, const PredictArgs& a) {
     data.start_s.push_back(0.0);
     data.mission.push_back("");
   }
-  auto predicted = an::model_output(models, data, an::EvalMode::Simulation);
+  // From a mission, an observer model tracks the measured outputs over eval's default warm-up;
+  // a controls file has no outputs to track.
+  auto predicted = an::model_output(models, data, an::EvalMode::Simulation, {},
+                                    a.mission.empty() ? std::optional<double>(0.0) : std::nullopt);
   std::ofstream out(a.out, std::ios::binary);
   if (!out) throw Error(a.out + ": cannot write");
   out << "segment,time_s";

@@ -103,7 +103,7 @@ Calibration calibrate(const sw::PreparedSweep& p, int epochs) {
     model.parameters = net.parameters();
     const an::SequenceSet test =
         an::exclude_time(sw::gather(p.data, fold.test_missions), fold.test_exclude);
-    const auto out = an::model_output({model}, test, an::EvalMode::Simulation);
+    const auto out = an::model_output({model}, test, an::EvalMode::Simulation, {}, p.spec.warmup_s);
     for (const auto& h : p.spec.horizons) {
       an::evaluate_output(model, test, out, an::parse_horizon(h), p.spec.warmup_s);
     }

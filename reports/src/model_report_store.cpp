@@ -17,7 +17,7 @@ ModelReportInput model_report_input(const std::vector<analysis::ModelFile>& mode
                                     std::optional<double> warmup_s) {
   if (models.empty()) throw Error("a model report needs at least one model");
   const std::vector<analysis::Matrix> output =
-      analysis::model_output(models, data, analysis::EvalMode::Simulation);
+      analysis::model_output(models, data, analysis::EvalMode::Simulation, {}, warmup_s);
   ModelReportInput input;
   for (const auto& c : data.input_channels) input.inputs.push_back({c.name, c.unit});
   for (const auto& c : data.output_channels) input.outputs.push_back({c.name, c.unit, c.is_angle});

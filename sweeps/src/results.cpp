@@ -129,7 +129,8 @@ std::vector<EnsembleScore> seed_ensemble_scores(schema::Database& db, TrialStore
       for (const auto* t : members) models.push_back(stored_model(store, *t));
       const an::SequenceSet test =
           data.test_data(Fold::from_json(members.front()->fold), models.front().dataset);
-      const auto output = an::model_output(models, test, an::EvalMode::Simulation);
+      const auto output =
+          an::model_output(models, test, an::EvalMode::Simulation, {}, spec.warmup_s);
       s.metrics = metrics_at(models.front(), test, output, spec.horizons, spec.warmup_s);
     }
     scores.push_back(std::move(s));
@@ -182,7 +183,8 @@ std::vector<TransferRow> transfer_table(schema::Database& db, TrialStore& store,
       for (const auto* t : by_config[best]) {
         const an::ModelFile model = stored_model(store, *t);
         const an::SequenceSet& mission = data.mission(other, model.dataset);
-        const auto output = an::model_output({model}, mission, an::EvalMode::Simulation);
+        const auto output =
+            an::model_output({model}, mission, an::EvalMode::Simulation, {}, spec.warmup_s);
         sum += rank_value(metrics_at(model, mission, output, {spec.rank_by.horizon}, spec.warmup_s),
                           spec.rank_by);
         ++n;

@@ -180,7 +180,8 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
     const an::SequenceSet test_data =
         an::exclude_time(gather(data, trial.fold.test_missions), trial.fold.test_exclude);
     if (test_data.segments() == 0) throw Error("the fold has no test data");
-    const auto output = an::model_output({model}, test_data, an::EvalMode::Simulation);
+    const auto output =
+        an::model_output({model}, test_data, an::EvalMode::Simulation, {}, spec.warmup_s);
     nlohmann::json metrics = nlohmann::json::object();
     nlohmann::json baseline_metrics = nlohmann::json::object();
     auto pick = [](const nlohmann::json& m) {

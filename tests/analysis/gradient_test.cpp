@@ -21,6 +21,7 @@ Matrix random_matrix(Random& random, Index rows, Index cols, double scale = 1.0)
 
 struct Case {
   ArchitectureOptions arch;
+  std::vector<LayerSpec> bypass;  // a parallel stack (NetworkSpec::bypass)
   LossSpec loss;
   bool with_state = false;
   Coordinates coordinates = Coordinates::Theta;
@@ -30,7 +31,9 @@ struct Case {
 // set_raw_a (the raw denominator perturbed, then converted back).
 double relative_error(const Case& c, std::uint64_t seed, double* gnorm) {
   Random random(seed);
-  DynamicNetwork net(make_network_spec(c.arch));
+  NetworkSpec spec = make_network_spec(c.arch);
+  spec.bypass = c.bypass;
+  DynamicNetwork net(spec);
   net.initialize(random);
   // Non-trivial biases and slopes (initialize() sets c = 0, g = 1).
   Vector v = net.parameters();
@@ -240,4 +243,39 @@ TEST_CASE("the every-anchor loss sums each anchor's window, computed by hand",
   // Stride H from the warm-up is eval's consecutive windows shifted to start at the warm-up.
   CHECK(net.loss_and_gradient(u, yd, LossSpec{0, H, H}, ws, nullptr) ==
         Approx(net.loss_and_gradient(u, yd, LossSpec{0, H, 0}, ws, nullptr)).epsilon(1e-12));
+}
+
+TEST_CASE("the BPTT gradient is exact with a bypass stack beside the layers",
+          "[analysis][gradient]") {
+  // The linear bypass of --init linear (linear_init.hpp: a dynamic identity layer with bias, then
+  // a static sum), and a nonlinear two-layer bypass; plain, anchored, warm-up, carried state.
+  std::uint64_t seed = 700;
+  for (int variant = 0; variant < 4; ++variant) {
+    Case c;
+    c.arch.inputs = 3;
+    c.arch.outputs = 2;
+    c.arch.hidden = {5};
+    c.arch.P = 2;
+    c.arch.Q = 1;
+    if (variant % 2 == 0) {
+      c.bypass = {LayerSpec{8, 4, 4, Activation::Identity, true, false},
+                  LayerSpec{2, 0, 0, Activation::Identity, false, false}};
+    } else {
+      c.bypass = {LayerSpec{3, 1, 2, Activation::Tanh, true, true},
+                  LayerSpec{2, 2, 0, Activation::Tanh, true, false}};
+    }
+    c.loss.warmup = variant >= 2 ? 6 : 0;
+    if (variant == 2) c.loss.horizon = 9;
+    if (variant == 3) {
+      c.loss.horizon = 7;
+      c.loss.anchor_stride = 3;
+    }
+    c.with_state = variant >= 1;
+    c.coordinates = variant == 1 ? Coordinates::RawA : Coordinates::Theta;
+    double gnorm = 0.0;
+    const double err = relative_error(c, seed++, &gnorm);
+    INFO("variant " << variant);
+    CHECK(gnorm > 1e-3);
+    CHECK(err <= kGradientTolerance);
+  }
 }

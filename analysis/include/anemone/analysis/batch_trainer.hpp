@@ -49,6 +49,30 @@ enum class OptimizerKind { Adam, Lbfgs };
 std::string_view to_string(OptimizerKind kind);
 OptimizerKind parse_optimizer(std::string_view text);  // "adam" | "lbfgs"; Error otherwise
 
+// How a new training run starts (docs/engine.md, Initialization).
+//   Random: every parameter drawn from the seed (InitOptions).
+//   Linear: the network needs the bypass stack linear_bypass() builds (linear_init.hpp). The
+//           best linear model of the training parts (ARX by AIC on the normalized data, then
+//           refined on the training loss by L-BFGS: an output-error fit) goes into the bypass;
+//           the main stack is drawn from the seed and its output layer zeroed, so that before
+//           the first step the network's output is the linear model's. The starting point is
+//           epoch 0 of the learning curve: training keeps it unless an epoch beats it.
+enum class InitKind { Random, Linear };
+std::string_view to_string(InitKind kind);
+InitKind parse_init_kind(std::string_view text);  // "random" | "linear"; Error otherwise
+
+// The filter state each training window, validation part and evaluated segment starts from
+// (docs/engine.md, Initial state).
+//   Zero:     every filter starts at zero (the paper).
+//   Observer: the network's linear stack (linear_init.hpp) runs as an observer over the warm-up:
+//             at each warm-up sample its output is corrected to the measured one, so that after
+//             the warm-up its state is what the measured outputs imply (for the linear start,
+//             exactly the ARX model's initial conditions); the loss and the metrics count only
+//             samples after the warm-up, which run free.
+enum class InitialState { Zero, Observer };
+std::string_view to_string(InitialState kind);
+InitialState parse_initial_state(std::string_view text);  // "zero" | "observer"
+
 struct TrainOptions {
   int epochs = 300;  // passes over the training windows
   OptimizerKind optimizer = OptimizerKind::Adam;
@@ -67,7 +91,10 @@ struct TrainOptions {
   bool initialize = true;   // draw initial parameters from the seed; false:
                             // start from the network's current parameters
   InitOptions init;
-  AdamOptions adam;  // lr above overrides adam.lr
+  InitKind init_kind = InitKind::Random;
+  int linear_epochs = 200;  // Linear: L-BFGS iterations of the output-error refinement (0: ARX)
+  InitialState initial_state = InitialState::Zero;  // Observer needs a linear stack
+  AdamOptions adam;                                 // lr above overrides adam.lr
   LbfgsOptions lbfgs;
 
   // Throws anemone::Error naming the first invalid option and the accepted range.
@@ -163,6 +190,7 @@ DataSplit split_data(const std::vector<Sequence>& data, const TrainOptions& opti
 double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>& sequences,
                      Index warmup, Index horizon, int threads = 1);
 double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>& sequences,
-                     const LossSpec& loss, int threads = 1);
+                     const LossSpec& loss, int threads = 1,
+                     InitialState initial_state = InitialState::Zero);
 
 }  // namespace anemone::analysis

@@ -30,8 +30,9 @@
 namespace anemone::analysis {
 
 // Version 2 added TrainOptions::anchor_stride; version 1 files read with anchor_stride 0 (what
-// they were trained with).
-constexpr int kCheckpointFormatVersion = 2;
+// they were trained with). Version 3 added the bypass stack (NetworkSpec::bypass) and
+// TrainOptions::init_kind and linear_epochs; older files read with no bypass and a random start.
+constexpr int kCheckpointFormatVersion = 3;
 constexpr int kOldestCheckpointFormatVersion = 1;
 
 enum class ArchiveFormat { Binary, Text, Xml };

@@ -71,13 +71,20 @@ struct LayerSpec {
 };
 
 // The architecture: input count and the layers in order (the last is the output layer).
+//
+// `bypass` (optional) is a second stack of layers in parallel with `layers`: it reads the same
+// inputs and its last layer has one neuron per output; the network's output is the sum of the
+// two stacks' outputs. `train --init linear` puts the best linear model of the training data
+// there (a linear dynamic path, docs/engine.md "Initialization"), so that the nonlinear stack
+// only has to learn what the linear model misses.
 struct NetworkSpec {
   int inputs = 1;
   std::vector<LayerSpec> layers;
+  std::vector<LayerSpec> bypass;
 
   int outputs() const { return layers.empty() ? 0 : layers.back().neurons; }
   // Throws anemone::Error explaining the first problem: no layers, a count < 1, negative P or Q,
-  // a single_input layer whose size differs from its inputs.
+  // a single_input layer whose size differs from its inputs, a bypass whose output size differs.
   void Validate() const;
   bool operator==(const NetworkSpec&) const = default;
 };
@@ -96,6 +103,8 @@ struct ArchitectureOptions {
 NetworkSpec make_network_spec(const ArchitectureOptions& options);
 
 // The `train --layers` grammar (docs/cli.md): layers from input to output, separated by commas,
+// optionally followed by "+" and the bypass stack's layers (NetworkSpec::bypass),
+//   LAYERS = LAYER { "," LAYER } [ "+" LAYER { "," LAYER } ]
 //   LAYER  = NEURONS ":" P ":" Q { ":" OPTION }
 //   OPTION = "tanh" | "identity" | "nobias" | "single"
 // Activation: tanh unless given, except the last (output) layer, which is identity unless given.
@@ -117,7 +126,8 @@ struct InitOptions {
 };
 
 // Filter memory of the whole network between calls: per layer, the last Q values of phi and the
-// last P values of gamma of every neuron, oldest first (column 0 is the oldest).
+// last P values of gamma of every neuron, oldest first (column 0 is the oldest). The layers are
+// those of DynamicNetwork::layers(): the main stack's, then the bypass stack's.
 struct NetworkState {
   struct Layer {
     Matrix phi;    // neurons x Q
@@ -172,7 +182,8 @@ struct Workspace {
     Buffer gW, gc, gB, gA, gg;                  // their gradients, packed
   };
   std::vector<Layer> layers;
-  Buffer input;  // padded inputs x T
+  Buffer input;   // padded inputs x T
+  Buffer output;  // with a bypass: the sum of both stacks' outputs, padded outputs x T
   Buffer scratch;
 };
 
@@ -198,7 +209,11 @@ class DynamicNetwork {
   const NetworkSpec& spec() const { return spec_; }
   int inputs() const { return spec_.inputs; }
   int outputs() const { return spec_.outputs(); }
+  // Every layer: the main stack's (spec().layers), then the bypass stack's (spec().bypass).
   const std::vector<Layer>& layers() const { return layers_; }
+  // Index in layers() of the bypass stack's first layer (layers().size() when there is none).
+  int bypass_begin() const { return static_cast<int>(spec_.layers.size()); }
+  bool has_bypass() const { return !spec_.bypass.empty(); }
 
   Index parameter_count() const { return parameter_count_; }
   // The flat parameter vector (layout in the header comment) and its inverse.
@@ -259,6 +274,9 @@ class DynamicNetwork {
 
  private:
   void forward(Workspace& workspace, Index T, const NetworkState* initial) const;
+  // The network's output after forward(): the last layer's y, or with a bypass the sum of both
+  // stacks' last layers (written into workspace.output).
+  const double* output(Workspace& workspace, Index T) const;
 
   NetworkSpec spec_;
   std::vector<Layer> layers_;

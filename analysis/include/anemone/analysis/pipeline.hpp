@@ -153,8 +153,12 @@ nlohmann::json summary_to_json(const TrainSummary& summary);
 
 // ---- Evaluation ----
 
-// The model's free-run output over each segment, in physical units.
-std::vector<Matrix> simulate_model(const ModelFile& model, const SequenceSet& data);
+// The model's free-run output over each segment, in physical units. A model trained with
+// --initial-state observer runs the observer over each segment's first `warmup_s` seconds
+// (default_warmup_s() when not given; 0: none), samples that evaluate_output() must not score:
+// pass it the same warm-up.
+std::vector<Matrix> simulate_model(const ModelFile& model, const SequenceSet& data,
+                                   std::optional<double> warmup_s = std::nullopt);
 
 // Prediction mode (the paper's first phase): the model adapts online to the measured outputs
 // while it steps through the data, each output predicted before the update that uses it. The
@@ -171,8 +175,10 @@ enum class EvalMode { Simulation, Prediction };
 EvalMode parse_eval_mode(std::string_view text);  // "simulation" | "prediction"
 
 // The output of `models` (one, or an ensemble) on `data`: simulation or prediction mode.
+// `warmup_s` as for simulate_model().
 std::vector<Matrix> model_output(const std::vector<ModelFile>& models, const SequenceSet& data,
-                                 EvalMode mode, const OnlineOptions& online = {});
+                                 EvalMode mode, const OnlineOptions& online = {},
+                                 std::optional<double> warmup_s = std::nullopt);
 
 // eval's default warm-up: 5 grid samples (the Cascaded Tanks literature skips 5).
 double default_warmup_s(double rate_hz);

@@ -27,7 +27,7 @@ namespace anemone::sweeps {
 
 // Bump when a change alters any trial's numbers (the engine, the evaluation, the defaults'
 // meaning), so that old results are never mixed with new ones under one key.
-inline constexpr int kNumericsVersion = 1;
+inline constexpr int kNumericsVersion = 2;  // 2: --init linear, --initial-state observer
 
 struct TrialSpec {
   std::string key;

@@ -1,0 +1,192 @@
+// The bypass stack and the linear start of `train --init linear` (linear_init.hpp).
+
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "anemone/analysis/arx.hpp"
+#include "anemone/analysis/batch_trainer.hpp"
+#include "anemone/analysis/linear_init.hpp"
+#include "anemone/analysis/network.hpp"
+#include "anemone/analysis/random.hpp"
+
+using namespace anemone::analysis;
+
+namespace {
+
+Matrix noise(Random& random, Index rows, Index cols, double scale = 1.0) {
+  Matrix m(rows, cols);
+  for (Index j = 0; j < cols; ++j)
+    for (Index i = 0; i < rows; ++i) m(i, j) = scale * random.normal();
+  return m;
+}
+
+// Smooth random inputs (first-order filtered noise), T x m.
+Matrix smooth_inputs(Random& random, Index T, Index m) {
+  Matrix u = noise(random, T, m);
+  for (Index k = 1; k < T; ++k) u.row(k) = 0.9 * u.row(k - 1) + 0.45 * u.row(k);
+  return u;
+}
+
+// A nonlinear two-output system with slow linear dynamics and a saturation: y0 follows a
+// second-order filter of u0 - 0.5 u1 through tanh, y1 a first-order filter of u1 u2 and u0.
+Matrix plant(const Matrix& u, Random& random) {
+  const Index T = u.rows();
+  Matrix y = Matrix::Zero(T, 2);
+  double x1 = 0, x2 = 0, z = 0;
+  for (Index k = 0; k < T; ++k) {
+    const double drive = u(k, 0) - 0.5 * u(k, 1);
+    const double nx1 = 1.6 * x1 - 0.68 * x2 + 0.1 * drive;
+    x2 = x1;
+    x1 = nx1;
+    z = 0.93 * z + 0.07 * (0.8 * u(k, 1) * u(k, 2) + 0.5 * u(k, 0));
+    y(k, 0) = std::tanh(x1) + 0.02 * random.normal();
+    y(k, 1) = z + 0.02 * random.normal();
+  }
+  return y;
+}
+
+// The ARX model's free run from a zero initial state (inputs and outputs before sample 0 are
+// zero): what the bypass must reproduce.
+Matrix arx_zero_state(const ArxModel& arx, const Matrix& u) {
+  const Index T = u.rows(), ny = static_cast<Index>(arx.channels.size());
+  Matrix y = Matrix::Zero(T, ny);
+  for (Index o = 0; o < ny; ++o) {
+    const ArxChannel& ch = arx.channels[static_cast<std::size_t>(o)];
+    for (Index k = 0; k < T; ++k) {
+      double v = ch.c;
+      for (Index i = 1; i <= ch.a.size(); ++i)
+        if (k - i >= 0) v -= ch.a[i - 1] * y(k - i, o);
+      for (Index j = 0; j < u.cols(); ++j)
+        for (Index i = 0; i < ch.orders.nb; ++i) {
+          const Index lag = ch.orders.nk + i;
+          if (k - lag >= 0) v += ch.b(j, i) * u(k - lag, j);
+        }
+      y(k, o) = v;
+    }
+  }
+  return y;
+}
+
+NetworkSpec linear_spec(int inputs, int outputs, std::vector<int> hidden) {
+  ArchitectureOptions arch;
+  arch.inputs = inputs;
+  arch.outputs = outputs;
+  arch.hidden = std::move(hidden);
+  NetworkSpec spec = make_network_spec(arch);
+  spec.bypass = linear_bypass(inputs, outputs);
+  return spec;
+}
+
+}  // namespace
+
+TEST_CASE("a network with a bypass outputs the sum of its two stacks", "[analysis][linear]") {
+  Random random(5);
+  NetworkSpec spec = linear_spec(3, 2, {6});
+  spec.bypass[0].P = 2;  // any stack, not only the linear one
+  spec.bypass[0].activation = Activation::Tanh;
+  DynamicNetwork net(spec);
+  net.initialize(random);
+  NetworkSpec main_only = spec;
+  main_only.bypass.clear();
+  DynamicNetwork main(main_only), bypass(bypass_only(spec));
+  const Vector v = net.parameters();
+  const Index split = net.offsets(net.bypass_begin()).W;
+  main.set_parameters(v.head(split));
+  bypass.set_parameters(v.tail(v.size() - split));
+  CHECK(bypass_parameters(net) == v.tail(v.size() - split));
+
+  // 5000 samples: the blocked free run (2048-sample blocks with carried state) included.
+  const Matrix u = smooth_inputs(random, 5000, 3);
+  const Matrix y = net.simulate(u);
+  const Matrix expected = main.simulate(u) + bypass.simulate(u);
+  CHECK((y - expected).cwiseAbs().maxCoeff() == 0.0);
+  // The state covers both stacks: two calls equal one.
+  NetworkState state = net.zero_state();
+  REQUIRE(state.layers.size() == spec.layers.size() + spec.bypass.size());
+  Matrix halves(5000, 2);
+  halves.topRows(1700) = net.simulate(u.topRows(1700), &state);
+  halves.bottomRows(3300) = net.simulate(u.bottomRows(3300), &state);
+  CHECK((halves - y).cwiseAbs().maxCoeff() == 0.0);
+}
+
+TEST_CASE("the bypass set from an ARX fit runs the ARX model, and the layers start at zero",
+          "[analysis][linear]") {
+  Random random(11);
+  const Matrix u = smooth_inputs(random, 3000, 3);
+  const Matrix y = plant(u, random);
+  const ArxModel arx = fit_linear_model({Sequence{u, y}});
+  REQUIRE(arx.channels.size() == 2);
+  for (const auto& ch : arx.channels) REQUIRE(ch.max_pole < kPoleRadius - 1e-6);
+
+  DynamicNetwork net(linear_spec(3, 2, {8}));
+  net.initialize(random);
+  set_bypass(net, arx);
+  silence_main_stack(net);
+  const Matrix out = net.simulate(u);
+  const Matrix reference = arx_zero_state(arx, u);
+  const double scale = reference.cwiseAbs().maxCoeff();
+  INFO("ARX orders " << describe(arx.channels[0].orders) << ", "
+                     << describe(arx.channels[1].orders));
+  CHECK((out - reference).cwiseAbs().maxCoeff() <= 1e-10 * scale);
+}
+
+TEST_CASE("training from the linear start never ends worse than the linear model",
+          "[analysis][linear]") {
+  Random random(21);
+  const Matrix u = smooth_inputs(random, 4000, 3);
+  const Matrix y = plant(u, random);
+  const std::vector<Sequence> data = {{u, y}};
+
+  for (double val_fraction : {0.0, 0.25}) {
+    TrainOptions options;
+    options.init_kind = InitKind::Linear;
+    options.epochs = 30;
+    options.window = 500;
+    options.val_fraction = val_fraction;
+    options.seed = 3;
+
+    // Before the first step: the network is the (refined) linear model, the layers silent.
+    DynamicNetwork start(linear_spec(3, 2, {8}));
+    Random draw(options.seed);
+    initialize_linear(start, data, options, draw);
+    NetworkSpec main_only = start.spec();
+    main_only.bypass.clear();
+    DynamicNetwork main(main_only), linear(bypass_only(start.spec()));
+    const Vector v = start.parameters();
+    main.set_parameters(v.head(start.offsets(start.bypass_begin()).W));
+    linear.set_parameters(bypass_parameters(start));
+    CHECK(main.simulate(u).cwiseAbs().maxCoeff() == 0.0);
+    CHECK((start.simulate(u) - linear.simulate(u)).cwiseAbs().maxCoeff() == 0.0);
+
+    DynamicNetwork net(linear_spec(3, 2, {8}));
+    TrainerState state;
+    const TrainSummary summary = train_batch(net, data, options, state);
+    INFO("val_fraction " << val_fraction << ": " << summary.message);
+    CHECK(summary.status != TrainStatus::NonFinite);
+    const DataSplit split = split_data(data, options);
+    const auto loss = [&](const DynamicNetwork& n, const std::vector<Sequence>& part) {
+      return sequence_loss(n, part, options.loss());
+    };
+    // Selection is by validation loss when there is validation, by training loss otherwise:
+    // the kept parameters are never worse than the start on that data.
+    const auto& selected = val_fraction > 0 ? split.validation : split.train;
+    CHECK(loss(net, selected) <= loss(start, selected));
+    if (val_fraction == 0.0) CHECK(loss(net, split.train) < loss(start, split.train));
+  }
+}
+
+TEST_CASE("the linear start needs the linear bypass", "[analysis][linear]") {
+  Random random(2);
+  const Matrix u = smooth_inputs(random, 600, 3);
+  const std::vector<Sequence> data = {{u, plant(u, random)}};
+  ArchitectureOptions arch;
+  arch.inputs = 3;
+  DynamicNetwork plain(make_network_spec(arch));
+  TrainOptions options;
+  options.init_kind = InitKind::Linear;
+  options.epochs = 2;
+  options.window = 300;
+  TrainerState state;
+  CHECK_THROWS_WITH(train_batch(plain, data, options, state),
+                    Catch::Contains("--init linear needs the network's linear bypass"));
+}
