@@ -342,6 +342,10 @@ void save_checkpoint(const std::filesystem::path& path, const Checkpoint& checkp
   } catch (const Error& e) {
     throw Error(path.string() + ": " + e.what());
   }
+  write_file_atomically(path, bytes);
+}
+
+void write_file_atomically(const std::filesystem::path& path, const std::string& bytes) {
   const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
   const std::filesystem::path tmp =
       dir / ("." + path.filename().string() + ".tmp." + std::to_string(::getpid()));

@@ -4,6 +4,10 @@
 #include <fmt/ranges.h>
 
 #include <algorithm>
+#include <fstream>
+#include <iterator>
+#include <optional>
+#include <sstream>
 
 #include "anemone/analysis/experiment.hpp"
 #include "anemone/schema/error.hpp"
@@ -154,8 +158,80 @@ void save_model_file(const std::string& path, const ModelFile& model, ArchiveFor
   save_checkpoint(path, to_checkpoint(model), format);
 }
 
+namespace {
+
+constexpr const char* kEnsembleMagic = "anemone-ensemble";
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("cannot open model file " + path);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+bool starts_with_ensemble(const std::string& content) {
+  return content.rfind(std::string(kEnsembleMagic) + " ", 0) == 0;
+}
+
+}  // namespace
+
+bool is_ensemble_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string first(std::string(kEnsembleMagic).size() + 1, '\0');
+  in.read(first.data(), static_cast<std::streamsize>(first.size()));
+  return in && starts_with_ensemble(first);
+}
+
 ModelFile load_model_file(const std::string& path) {
+  if (is_ensemble_file(path))
+    throw Error(path +
+                " holds an ensemble of models (train --seeds); eval, predict, report "
+                "and model show read it, --resume and export take one model");
   return from_checkpoint(load_checkpoint(path), path);
+}
+
+void save_models(const std::string& path, const std::vector<ModelFile>& models,
+                 ArchiveFormat format) {
+  if (models.empty()) throw Error(path + ": no model to write");
+  if (models.size() == 1) return save_model_file(path, models.front(), format);
+  std::string bytes = std::string(kEnsembleMagic) + " 1 " + std::to_string(models.size()) + "\n";
+  for (const ModelFile& m : models) {
+    const std::string member = model_file_bytes(m, format);
+    bytes += std::to_string(member.size()) + "\n" + member;
+  }
+  write_file_atomically(path, bytes);
+}
+
+std::vector<ModelFile> load_models(const std::string& path) {
+  const std::string content = read_file(path);
+  if (!starts_with_ensemble(content)) return {model_file_from_bytes(content, path)};
+  std::size_t pos = content.find('\n');
+  std::istringstream header(content.substr(0, pos));
+  std::string magic, version;
+  std::int64_t count = 0;
+  header >> magic >> version >> count;
+  if (version != "1")
+    throw Error(path + " is an ensemble file of format version '" + version +
+                "'; this anemone reads version 1");
+  if (pos == std::string::npos || count < 1 || count > 100000)
+    throw Error(path + ": malformed ensemble header");
+  std::vector<ModelFile> models;
+  ++pos;
+  for (std::int64_t i = 0; i < count; ++i) {
+    const std::string member =
+        path + " (member " + std::to_string(i + 1) + " of " + std::to_string(count) + ")";
+    const std::size_t eol = content.find('\n', pos);
+    const auto size =
+        eol == std::string::npos ? std::nullopt : parse_int(content.substr(pos, eol - pos));
+    if (!size || *size < 0 || content.size() - (eol + 1) < static_cast<std::size_t>(*size))
+      throw Error(member + " is truncated or damaged");
+    models.push_back(
+        model_file_from_bytes(content.substr(eol + 1, static_cast<std::size_t>(*size)), member));
+    pos = eol + 1 + static_cast<std::size_t>(*size);
+  }
+  if (pos != content.size())
+    throw Error(path + " has " + std::to_string(content.size() - pos) +
+                " bytes after its last member (damaged)");
+  return models;
 }
 
 std::string model_file_bytes(const ModelFile& model, ArchiveFormat format) {
@@ -169,12 +245,17 @@ ModelFile model_file_from_bytes(const std::string& bytes, const std::string& nam
 std::vector<ModelFile> load_ensemble(const std::vector<std::string>& paths) {
   if (paths.empty()) throw Error("no model given (--model FILE)");
   std::vector<ModelFile> models;
-  models.reserve(paths.size());
-  for (const auto& path : paths) models.push_back(load_model_file(path));
+  std::vector<std::string> names;  // the file each member came from
+  for (const auto& path : paths) {
+    for (ModelFile& m : load_models(path)) {
+      models.push_back(std::move(m));
+      names.push_back(path);
+    }
+  }
   const DatasetSettings& first = models.front().dataset;
   for (std::size_t i = 1; i < models.size(); ++i) {
     if (auto d = first_difference(first, models[i].dataset)) {
-      throw Error(paths[i] + ": differs from the first model " + paths.front() + " in its " +
+      throw Error(names[i] + ": differs from the first model " + names.front() + " in its " +
                   (*d)[0] + ": " + (*d)[1] + " against " + (*d)[2] +
                   " (the models of an ensemble must share channels and dataset settings)");
     }

@@ -2,11 +2,13 @@
 // Each command parses its options, calls the pipeline of analysis/pipeline.hpp (the same calls
 // a sweep trial makes) and prints the result.
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 
 #include "anemone/analysis/pipeline.hpp"
 #include "anemone/logger/csv.hpp"
@@ -41,7 +43,32 @@ struct TrainArgs {
   std::string format = "binary";
   double checkpoint_every_s = 10.0;
   bool json = false;
+  std::string seeds;  // --seeds LIST: an ensemble in one file
 };
+
+// "1-16", "1,3,5", "1-4,9": the seeds in order, each once; Error otherwise.
+std::vector<std::uint64_t> parse_seed_list(const std::string& text) {
+  std::vector<std::uint64_t> seeds;
+  auto bad = [&] {
+    return Error("--seeds: expected seeds like 1-16 or 1,3,5 (integers >= 0), got '" + text + "'");
+  };
+  std::stringstream items(text);
+  std::string item;
+  while (std::getline(items, item, ',')) {
+    const auto dash = item.find('-', 1);
+    const auto lo = parse_int(item.substr(0, dash));
+    const auto hi = dash == std::string::npos ? lo : parse_int(item.substr(dash + 1));
+    if (!lo || !hi || *lo < 0 || *hi < *lo || *hi - *lo > 10000) throw bad();
+    for (std::int64_t v = *lo; v <= *hi; ++v) {
+      const auto seed = static_cast<std::uint64_t>(v);
+      if (std::find(seeds.begin(), seeds.end(), seed) != seeds.end())
+        throw Error("--seeds: seed " + std::to_string(v) + " is listed twice");
+      seeds.push_back(seed);
+    }
+  }
+  if (seeds.empty()) throw bad();
+  return seeds;
+}
 
 std::string checkpoint_path(const std::string& out) { return out + ".checkpoint"; }
 
@@ -97,8 +124,70 @@ void print_train_summary(const an::ModelFile& model, const an::TrainSummary& sum
             << summary.message << "\nmodel written to " << out << '\n';
 }
 
+// train --seeds: one model per seed on the same data, written as one ensemble file. No
+// checkpoints (an interrupted ensemble is trained again); the baselines are fitted once.
+void run_train_seeds(const Context& ctx, const TrainArgs& a) {
+  if (a.resume) throw Error("--resume continues one model; --seeds trains an ensemble afresh");
+  if (a.options.contains("seed")) throw Error("give either --seed or --seeds, not both");
+  const std::vector<std::uint64_t> seeds = parse_seed_list(a.seeds);
+  an::TrainJob job = an::make_train_job(a.options);
+  job.exclude = parse_exclusions(a.exclude);
+  job.options.threads = a.threads;
+  auto db = ctx.open_existing_db();
+  logger::MissionStore store(db);
+  std::vector<std::string> hashes;
+  const an::SequenceSet data =
+      an::exclude_time(an::load_sequences(store, a.missions, job.dataset, a.dataset, &hashes,
+                                          [&](const std::string& line) { ctx.log(line); }),
+                       job.exclude);
+  logger::StopSignals signals;
+  std::string stop_reason;
+  std::vector<an::ModelFile> models;
+  nlohmann::json members = nlohmann::json::array();
+  std::string baselines;
+  for (std::size_t i = 0; i < seeds.size(); ++i) {
+    job.options.seed = seeds[i];
+    an::ModelFile model =
+        an::new_model(job, data, a.missions, hashes, baselines.empty() ? nullptr : &baselines);
+    baselines = model.info["baselines"].get<std::string>();
+    an::TrainCallbacks callbacks;
+    callbacks.log = [&](const std::string& line) { ctx.log(line); };
+    callbacks.on_epoch = [&](const an::EpochReport&, const an::TrainerState&) {
+      if (stop_reason.empty()) stop_reason = signals.take();
+      return stop_reason.empty();
+    };
+    const an::TrainSummary summary = an::fit_model(model, data, callbacks);
+    if (summary.status == an::TrainStatus::Interrupted) {
+      throw Error("training interrupted by " + stop_reason + " in member " + std::to_string(i + 1) +
+                  " of " + std::to_string(seeds.size()) +
+                  "; nothing written (an ensemble is trained again from the start)");
+    }
+    ctx.log("member " + std::to_string(i + 1) + "/" + std::to_string(seeds.size()) + " (seed " +
+            std::to_string(seeds[i]) + "): " + std::string(an::to_string(summary.status)) +
+            ", best epoch " + std::to_string(summary.best_epoch) + ", loss " +
+            fixed(summary.best_loss, 6) + ", " + duration_text(summary.seconds));
+    nlohmann::json j = an::summary_to_json(summary);
+    j["seed"] = seeds[i];
+    j.erase("learning_curve");
+    members.push_back(j);
+    models.push_back(std::move(model));
+  }
+  an::save_models(a.out, models, an::parse_archive_format(a.format));
+  if (a.json) {
+    print_json({{"model", a.out},
+                {"ensemble", models.size()},
+                {"parameters", models.front().network().parameter_count()},
+                {"members", members}});
+  } else {
+    std::cout << "trained an ensemble of " << models.size() << " networks ("
+              << models.front().network().parameter_count() << " parameters each, seeds " << a.seeds
+              << "); eval and predict use the mean of their outputs; written to " << a.out << '\n';
+  }
+}
+
 void run_train(const Context& ctx, const TrainArgs& a) {
   if (a.out.empty()) throw Error("give --out MODEL");
+  if (!a.seeds.empty()) return run_train_seeds(ctx, a);
   an::TrainJob job = an::make_train_job(a.options);
   job.exclude = parse_exclusions(a.exclude);
   job.options.threads = a.threads;
@@ -515,13 +604,31 @@ nlohmann::json model_json(const an::ModelFile& model, bool with_coefficients) {
           {"lr", model.options.lr}};
 }
 
+void show_one_model(const std::string& path, const an::ModelFile& model);
+
 void show_model(const std::string& path, bool json) {
-  an::ModelFile model = an::load_model_file(path);
-  nlohmann::json j = model_json(model, true);
+  const std::vector<an::ModelFile> models = an::load_models(path);
   if (json) {
-    print_json(j);
-    return;
+    if (models.size() == 1) return print_json(model_json(models.front(), true));
+    nlohmann::json members = nlohmann::json::array();
+    for (const auto& m : models) members.push_back(model_json(m, true));
+    return print_json({{"ensemble", models.size()}, {"members", members}});
   }
+  if (models.size() > 1) {
+    std::cout << path << ": an ensemble of " << models.size()
+              << " models (eval and predict use the mean of their outputs)\n";
+  }
+  for (std::size_t i = 0; i < models.size(); ++i) {
+    if (models.size() > 1) {
+      std::cout << "\nmember " << i + 1 << " of " << models.size() << " (seed "
+                << models[i].options.seed << ")\n";
+    }
+    show_one_model(path, models[i]);
+  }
+}
+
+void show_one_model(const std::string& path, const an::ModelFile& model) {
+  nlohmann::json j = model_json(model, true);
   const auto& settings = model.dataset;
   auto list = [](const nlohmann::json& items, std::size_t shorten) {
     std::string text;
@@ -598,6 +705,11 @@ void register_model_commands(CLI::App& app, Context& ctx) {
       ->check(CLI::IsMember({"binary", "text", "xml"}));
   train->add_option("--checkpoint-every", t.checkpoint_every_s, "Seconds between checkpoints");
   train->add_flag("--json", t.json, "Print the training summary as JSON");
+  train
+      ->add_option("--seeds", t.seeds,
+                   "Train one network per seed (1-16, 1,3,5) on the same data and write them as "
+                   "one ensemble file: eval, predict, report and model show read it")
+      ->type_name("LIST");
   train->callback([&ctx] {
     // A usage error (exit 2), as CLI11 reports its own conflicts.
     if (t.options.contains("layers")) {

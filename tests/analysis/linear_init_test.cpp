@@ -190,3 +190,47 @@ TEST_CASE("the linear start needs the linear bypass", "[analysis][linear]") {
   CHECK_THROWS_WITH(train_batch(plain, data, options, state),
                     Catch::Contains("--init linear needs the network's linear bypass"));
 }
+
+TEST_CASE("the observer recovers a linear system's non-zero initial state from the warm-up",
+          "[analysis][linear]") {
+  // A known ARX system (poles at radius 0.84 and a constant term), two inputs; the segment starts
+  // 80 samples into a run, so its initial state (past outputs and inputs) is far from zero.
+  ArxModel truth;
+  truth.inputs = 2;
+  ArxChannel ch;
+  ch.orders = {2, 2, 1};
+  ch.a = Vector{{-1.5, 0.7}};
+  ch.b = Matrix{{0.4, -0.2}, {0.1, 0.3}};
+  ch.c = 0.05;
+  truth.channels = {ch};
+  Random random(8);
+  const Matrix u_all = smooth_inputs(random, 480, 2);
+  const Matrix y_all = arx_zero_state(truth, u_all);
+  const Matrix u = u_all.bottomRows(400), y = y_all.bottomRows(400);
+  REQUIRE(y.topRows(5).cwiseAbs().maxCoeff() > 0.5);  // a state that matters
+
+  DynamicNetwork net(linear_spec(2, 1, {4}));
+  net.initialize(random);
+  set_bypass(net, truth);
+  silence_main_stack(net);
+  const Index warmup = 6;
+  const Matrix observed = simulate_observed(net, u, y, warmup);
+  const double scale = y.cwiseAbs().maxCoeff();
+  CHECK((observed.bottomRows(400 - warmup) - y.bottomRows(400 - warmup)).cwiseAbs().maxCoeff() <=
+        1e-9 * scale);
+  // From a zero state the same model is visibly off (what the observer fixes).
+  const Matrix zero = net.simulate(u);
+  CHECK((zero.bottomRows(400 - warmup) - y.bottomRows(400 - warmup)).cwiseAbs().maxCoeff() >
+        0.1 * scale);
+  // It reads only the warm-up: later measurements do not change the output.
+  Matrix altered = y;
+  altered.bottomRows(400 - warmup).setConstant(1e6);
+  CHECK(simulate_observed(net, u, altered, warmup) == observed);
+  // The same model trained with the observer (its linear stack only, as the refinement trains
+  // it) sees the windows' true states: its loss is zero.
+  DynamicNetwork linear(bypass_only(net.spec()));
+  linear.set_parameters(bypass_parameters(net));
+  const LossSpec loss{warmup, 0, 0};
+  CHECK(sequence_loss(linear, {Sequence{u, y}}, loss, 1, InitialState::Observer) <= 1e-18);
+  CHECK(sequence_loss(linear, {Sequence{u, y}}, loss, 1, InitialState::Zero) > 1e-4);
+}

@@ -78,12 +78,23 @@ ModelFile load_model_file(const std::string& path);
 std::string model_file_bytes(const ModelFile& model, ArchiveFormat format = ArchiveFormat::Binary);
 ModelFile model_file_from_bytes(const std::string& bytes, const std::string& name);
 
-// The models of an ensemble (`eval` / `predict` with several --model): loaded in the order
-// given. Every model must record the same dataset settings as the first one, so that one
-// synchronized mission serves them all and their outputs can be averaged channel by channel.
-// Throws anemone::Error when `paths` is empty, a file cannot be loaded, or a model's settings
-// differ from the first model's: the message names both files and the first differing setting
-// with both values.
+// Several models in one file (`train --seeds 1-16`): a first line
+// "anemone-ensemble 1 <count>", then per member a line with its size in bytes and that many bytes
+// of a model file (its own header and SHA-256). One model is written as a plain model file.
+// load_models() reads either kind: one model, or the members in order; a truncated or damaged
+// ensemble is an Error naming the file and the member. load_model_file() refuses an ensemble
+// file (naming load_models' commands: eval, predict, model show).
+void save_models(const std::string& path, const std::vector<ModelFile>& models,
+                 ArchiveFormat format = ArchiveFormat::Binary);
+std::vector<ModelFile> load_models(const std::string& path);
+bool is_ensemble_file(const std::string& path);
+
+// The models of an ensemble (`eval` / `predict` with several --model, each file one model or an
+// ensemble file whose members are taken in order): loaded in the order given. Every model must
+// record the same dataset settings as the first one, so that one synchronized mission serves them
+// all and their outputs can be averaged channel by channel. Throws anemone::Error when `paths` is
+// empty, a file cannot be loaded, or a model's settings differ from the first model's: the message
+// names both files and the first differing setting with both values.
 std::vector<ModelFile> load_ensemble(const std::vector<std::string>& paths);
 
 }  // namespace anemone::analysis
