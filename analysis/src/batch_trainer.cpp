@@ -167,7 +167,7 @@ class Evaluator {
   // over the rest from the observed state (held constant in the gradient, as any initial state).
   double run(const ConstMatrixRef& inputs, const ConstMatrixRef& outputs, const LossSpec& loss,
              Workspace& ws, Vector* gradient, Index* counted) const {
-    if (!observe_ || loss.warmup == 0) {
+    if (!observe_ || loss.warmup == 0 || inputs.rows() <= loss.warmup) {
       return network_.loss_and_gradient(inputs, outputs, loss, ws, gradient, Coordinates::Theta,
                                         nullptr, counted);
     }
@@ -319,6 +319,9 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   };
 
   Vector gradient;
+  const Index frozen_from = options.init_kind == InitKind::Linear && network.has_bypass()
+                                ? network.offsets(network.bypass_begin()).W
+                                : network.parameter_count();
   while (state.epoch < options.epochs) {
     const auto t0 = Clock::now();
     double train_loss = 0.0;
@@ -339,6 +342,10 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
           finite = false;
           break;
         }
+        // The linear start's bypass is held: one Adam step moves every parameter by about lr,
+        // which a pole at 0.998 turns into a drift (the first step took the Tartan validation
+        // loss from 0.08 to 2.1); Adam trains the layers on what the linear model misses.
+        if (frozen_from < gradient.size()) gradient.tail(gradient.size() - frozen_from).setZero();
         if (options.clip_norm > 0.0) {
           const double norm = gradient.norm();
           if (norm > options.clip_norm) gradient *= options.clip_norm / norm;

@@ -582,13 +582,14 @@ double DynamicNetwork::loss_and_gradient(const ConstMatrixRef& inputs,
     const Offsets& o = offsets_[l];
     Workspace::Layer& S = ws.layers[l];
     // The first layer of a stack (main or bypass) reads the inputs, whose adjoint is not needed.
-    const bool first = l == 0 || l == bypass_begin();
-    const int in_stride = first ? padded(spec_.inputs) : padded(layers_[l - 1].spec.neurons);
+    const bool stack_start = l == 0 || l == bypass_begin();
+    const int in_stride = stack_start ? padded(spec_.inputs) : padded(layers_[l - 1].spec.neurons);
     const simd::LayerParams p = describe(L, in_stride, S);  // packed by forward()
     const Index n = p.n, s = p.stride, P = p.P, Q = p.Q, D = std::max(P, Q);
-    const double* X = first ? ws.input.data() : ws.layers[l - 1].y.data();
+    const double* X = stack_start ? ws.input.data() : ws.layers[l - 1].y.data();
     double* prev_ybar =
-        first ? nullptr : ws.layers[l - 1].ybar.reserve(static_cast<std::size_t>(in_stride * T));
+        stack_start ? nullptr
+                    : ws.layers[l - 1].ybar.reserve(static_cast<std::size_t>(in_stride * T));
     simd::BackwardBuffers buffers{X,
                                   S.phi.data(),
                                   S.gamma.data(),

@@ -269,8 +269,14 @@ void run_train(const Context& ctx, const TrainArgs& a) {
 
   // A validation loss that never improved after the first epochs means the model is an early,
   // barely trained network: say so instead of printing a success.
-  if (model.trainer == an::TrainerKind::Batch && summary.val_samples > 0 &&
-      summary.best_epoch <= 3 && summary.epochs_run >= summary.best_epoch + 10) {
+  if (model.trainer == an::TrainerKind::Batch && summary.best_epoch == 0 &&
+      summary.epochs_run > 0) {
+    ctx.log(std::string("note: no epoch beat the linear start on the ") +
+            (summary.val_samples > 0 ? "validation" : "training") +
+            " loss, so the model is the linear model (the layers' output stays zero; "
+            "docs/engine.md, Initialization)");
+  } else if (model.trainer == an::TrainerKind::Batch && summary.val_samples > 0 &&
+             summary.best_epoch <= 3 && summary.epochs_run >= summary.best_epoch + 10) {
     ctx.log("warning: the validation loss never improved after epoch " +
             std::to_string(summary.best_epoch) + " of " + std::to_string(summary.epochs_run) +
             ", so the model is the epoch-" + std::to_string(summary.best_epoch) +

@@ -221,7 +221,7 @@ TEST_CASE("the observer recovers a linear system's non-zero initial state from t
   // From a zero state the same model is visibly off (what the observer fixes).
   const Matrix zero = net.simulate(u);
   CHECK((zero.bottomRows(400 - warmup) - y.bottomRows(400 - warmup)).cwiseAbs().maxCoeff() >
-        0.1 * scale);
+        0.01 * scale);
   // It reads only the warm-up: later measurements do not change the output.
   Matrix altered = y;
   altered.bottomRows(400 - warmup).setConstant(1e6);

@@ -381,3 +381,62 @@ TEST_CASE("plot draws a mission's synchronized channels to PNG, SVG and PDF", "[
   CHECK(bad.exit_code == 1);
   CHECK(bad.err.find("no channel 'speed'") != std::string::npos);
 }
+
+TEST_CASE("train --seeds writes one ensemble file that eval, predict and model show read",
+          "[cli][model]") {
+  auto& f = fixture();
+  const std::vector<std::string> base = {"--db",   f.db,       "train",    "--mission",  "transit",
+                                         "--rate", "10",       "--hidden", "4",          "--epochs",
+                                         "3",      "--window", "200",      "--patience", "0"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = base;
+    args.insert(args.end(), extra.begin(), extra.end());
+    return run_anemone(args);
+  };
+  const auto ensemble = (f.dir / "seeds.model").string();
+  const auto one = (f.dir / "seed7.model").string(), two = (f.dir / "seed8.model").string();
+  auto r = with({"--seeds", "7-8", "--out", ensemble, "--json"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(nlohmann::json::parse(r.out)["members"].size() == 2);
+  REQUIRE(with({"--seed", "7", "--out", one}).exit_code == 0);
+  REQUIRE(with({"--seed", "8", "--out", two}).exit_code == 0);
+
+  // The file's members are the two single-seed models: the same evaluation, number for number.
+  auto eval = [&](std::vector<std::string> models) {
+    std::vector<std::string> args = {"--db",     f.db,        "eval", "--mission",
+                                     "approach", "--horizon", "5",    "--json"};
+    for (const auto& m : models) {
+      args.push_back("--model");
+      args.push_back(m);
+    }
+    auto e = run_anemone(args);
+    INFO(e.err);
+    REQUIRE(e.exit_code == 0);
+    auto j = nlohmann::json::parse(e.out);
+    j.erase("models");
+    j.erase("model");
+    return j;
+  };
+  const auto from_file = eval({ensemble});
+  CHECK(from_file["members"].size() == 2);
+  CHECK(from_file == eval({one, two}));
+
+  auto show = run_anemone({"model", "show", ensemble});
+  REQUIRE(show.exit_code == 0);
+  CHECK(show.out.find("an ensemble of 2 models") != std::string::npos);
+  CHECK(show.out.find("member 2 of 2 (seed 8)") != std::string::npos);
+  auto predict = run_anemone({"--db", f.db, "predict", "--model", ensemble, "--mission", "approach",
+                              "--out", (f.dir / "ens_pred.csv").string()});
+  CHECK(predict.exit_code == 0);
+
+  // A truncated ensemble names the damaged member; --seeds and --seed together are refused.
+  std::string bytes = anemone::test::read_file(ensemble);
+  anemone::test::write_file((f.dir / "cut.model").string(), bytes.substr(0, bytes.size() - 10));
+  auto cut = run_anemone({"model", "show", (f.dir / "cut.model").string()});
+  CHECK(cut.exit_code == 1);
+  CHECK(cut.err.find("member 2 of 2") != std::string::npos);
+  auto both = with({"--seeds", "1-2", "--seed", "3", "--out", (f.dir / "x.model").string()});
+  CHECK(both.exit_code != 0);
+  CHECK(both.err.find("either --seed or --seeds") != std::string::npos);
+}
