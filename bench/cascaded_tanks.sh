@@ -47,7 +47,9 @@ rm -f "$db" "$db-wal" "$db-shm"
 # input layer; windows of 400 samples with a 50-sample warm-up, one window per Adam step; early
 # stopping on the last 20 % of the estimation sequence. Each reported "seed" is the mean of
 # `members` networks (K = 16: the smallest K within 0.01 V of the best fold CV of K up to 48).
-settings=(--inputs u --outputs y --rate 0.25
+# `--init random`: the recipe was chosen by that CV with random starts (before the linear start
+# existed), and is kept as chosen.
+settings=(--inputs u --outputs y --rate 0.25 --init random
   --layers 16:2:2:tanh,16:2:2:tanh,1:2:2:tanh,1:0:0:identity
   --optimizer adam --lr 0.005 --epochs 3000 --patience 500
   --window 400 --train-warmup 50 --batch-windows 1 --val-fraction 0.2 --clip 10)

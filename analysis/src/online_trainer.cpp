@@ -3,6 +3,7 @@
 #include <cassert>
 #include <cmath>
 
+#include "anemone/analysis/linear_init.hpp"
 #include "anemone/schema/error.hpp"
 
 namespace anemone::analysis {
@@ -210,7 +211,10 @@ void OnlineTrainer::adapt(const ConstVectorRef& measured) {
   // Updates v += eta delta S_v (eq. 10), computed first so that a non-finite one is skipped whole.
   const double eta = options_.eta;
   std::vector<Layer> updated = layers;
-  for (Index l = 0; l < nl; ++l) {
+  // The linear start's bypass (--init linear) is held, as in batch training: its poles sit next
+  // to the unit circle, where per-sample steps of every coefficient make it drift.
+  const Index adapted = has_linear_bypass(network_.spec()) ? bypass : nl;
+  for (Index l = 0; l < adapted; ++l) {
     Layer& U = updated[static_cast<std::size_t>(l)];
     const LayerState& s = layers_[static_cast<std::size_t>(l)];
     const Index P = U.spec.P;

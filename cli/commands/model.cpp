@@ -574,6 +574,7 @@ nlohmann::json model_json(const an::ModelFile& model, bool with_coefficients) {
                       {"activation", an::to_string(layer.spec.activation)},
                       {"bias", layer.spec.bias},
                       {"single_input", layer.spec.single_input},
+                      {"bypass", static_cast<int>(l) >= net.bypass_begin()},
                       {"neuron", neurons}});
   }
   nlohmann::json norm = {
@@ -661,10 +662,16 @@ void show_one_model(const std::string& path, const an::ModelFile& model) {
             << fixed(j["max_pole"].get<double>(), 4)
             << "\n  layers (train --layers): " << j["layers_spec"].get<std::string>() << '\n';
   int index = 0;
+  bool in_bypass = false;
   for (const auto& layer : j["layers"]) {
-    std::cout << "  layer " << index++ << ": " << layer["neurons"].get<int>()
-              << " neurons, P=" << layer["P"].get<int>() << " Q=" << layer["Q"].get<int>() << ", "
-              << layer["activation"].get<std::string>()
+    if (layer["bypass"].get<bool>() && !in_bypass) {
+      std::cout << "  bypass (summed with the layers' output; --init linear's linear path):\n";
+      in_bypass = true;
+      index = 0;  // its layers are numbered from 0, as in --layers after the '+'
+    }
+    std::cout << "  " << (in_bypass ? "bypass layer " : "layer ") << index++ << ": "
+              << layer["neurons"].get<int>() << " neurons, P=" << layer["P"].get<int>()
+              << " Q=" << layer["Q"].get<int>() << ", " << layer["activation"].get<std::string>()
               << (layer["bias"].get<bool>() ? "" : ", no bias")
               << (layer["single_input"].get<bool>() ? ", single-input" : "") << '\n';
     int n = 0;

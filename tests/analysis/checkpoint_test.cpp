@@ -187,10 +187,10 @@ TEST_CASE("a truncated, corrupted, wrong-version or foreign file is refused with
   }
   SECTION("another format version") {
     std::string bad = good;
-    bad.replace(good.find(" 2 "), 3, " 3 ");
+    bad.replace(good.find(" 3 "), 3, " 4 ");
     anemone::test::write_file(path, bad);
-    CHECK_THROWS_WITH(load_checkpoint(path), Catch::Contains("format version 3") &&
-                                                 Catch::Contains("reads versions 1 to 2"));
+    CHECK_THROWS_WITH(load_checkpoint(path), Catch::Contains("format version 4") &&
+                                                 Catch::Contains("reads versions 1 to 3"));
   }
   SECTION("not a checkpoint") {
     anemone::test::write_file(path, "time_s,depth\n0,1\n");

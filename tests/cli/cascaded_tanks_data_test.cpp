@@ -58,6 +58,8 @@ TEST_CASE(
             "0.25",
             "--layers",
             "16:2:2:tanh,16:2:2:tanh,1:2:2:tanh,1:0:0:identity",
+            "--init",
+            "random",
             "--optimizer",
             "adam",
             "--lr",

@@ -36,9 +36,12 @@ struct Fixture {
   anemone::test::RunResult train(const std::string& out, const std::string& mission,
                                  const std::string& seed,
                                  std::vector<std::string> extra = {}) const {
-    std::vector<std::string> args = {"--db", db,         "train", "--mission",  mission, "--hidden",
-                                     "4",    "--epochs", "4",     "--window",   "200",   "--out",
-                                     out,    "--seed",   seed,    "--patience", "0"};
+    std::vector<std::string> args = {"--db", db, "train", "--mission", mission, "--hidden", "4",
+                                     "--epochs", "4", "--window", "200", "--out", out, "--seed",
+                                     seed, "--patience", "0",
+                                     // random starts: seeds that give visibly different members
+                                     // (the linear start is the same for every seed)
+                                     "--init", "random"};
     // --rate 10 unless the caller gives its own.
     bool has_rate = false;
     for (const auto& e : extra) has_rate = has_rate || e == "--rate";

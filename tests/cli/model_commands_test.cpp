@@ -135,7 +135,9 @@ TEST_CASE("a resumed training matches an uninterrupted one exactly", "[cli][mode
 TEST_CASE("predict drives the model with controls alone", "[cli][model]") {
   auto& f = fixture();
   auto model = (f.dir / "c.model").string();
-  REQUIRE(f.train(model, "2").exit_code == 0);
+  // A zero initial state: from a mission, an observer model would start where the measured
+  // outputs put it, which a controls file cannot (docs/engine.md, Initial state).
+  REQUIRE(f.train(model, "2", {"--initial-state", "zero"}).exit_code == 0);
   auto out = (f.dir / "sim.csv").string();
   REQUIRE(run_anemone(
               {"--db", f.db, "predict", "--model", model, "--mission", "approach", "--out", out})
@@ -170,8 +172,13 @@ TEST_CASE("model show and export describe the network", "[cli][model]") {
   auto j = nlohmann::json::parse(show.out);
   CHECK(j["inputs"] == 3);
   CHECK(j["outputs"] == 2);
-  CHECK(j["layers"].size() == 2);
+  // hidden and output layers, then the linear start's bypass (a dynamic layer and its sum)
+  REQUIRE(j["layers"].size() == 4);
   CHECK(j["layers"][0]["neuron"][0]["poles"].size() == 2);
+  CHECK(j["layers"][1]["bypass"] == false);
+  CHECK(j["layers"][2]["bypass"] == true);
+  CHECK(j["layers"][2]["neuron"][0]["poles"].size() == 4);
+  CHECK(j["layers_spec"].get<std::string>().find('+') != std::string::npos);
   auto out = (f.dir / "d.json").string();
   REQUIRE(run_anemone({"model", "export", model, "--format", "json", "--out", out}).exit_code == 0);
   CHECK(nlohmann::json::parse(anemone::test::read_file(out))["parameters"] == j["parameters"]);

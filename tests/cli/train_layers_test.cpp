@@ -54,7 +54,7 @@ TEST_CASE("train --layers builds every layer as given and model show reports eac
   // An input layer of single-input filters, a static tanh layer without bias, a dynamic linear
   // layer and a static linear output: every field of the grammar at least once.
   const std::string spec = "3:2:2:identity:single, 6:0:0:nobias, 4:1:1:identity, 2:0:0";
-  auto r = f.train(model, {"--layers", spec});
+  auto r = f.train(model, {"--layers", spec, "--init", "random"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
 
@@ -113,7 +113,9 @@ TEST_CASE("train --layers with the layers of --hidden gives the same model bit f
   REQUIRE(rb.exit_code == 0);
   auto ja = f.show(a);
   auto jb = f.show(b);
-  CHECK(jb["layers_spec"] == "5:1:2:tanh,3:1:2:tanh,2:1:2:identity");
+  // The layers, then (after '+') the linear start's bypass (--init linear, the default).
+  CHECK(jb["layers_spec"] ==
+        "5:1:2:tanh,3:1:2:tanh,2:1:2:identity+8:4:4:identity,2:0:0:identity:nobias");
   CHECK(ja["layers_spec"] == jb["layers_spec"]);
   // Same architecture, same seed: the same initialization and training, so every coefficient
   // is identical (the JSON numbers round-trip exactly).
@@ -201,4 +203,22 @@ TEST_CASE("train --help documents the --layers grammar", "[cli][model][layers]")
   REQUIRE(r.exit_code == 0);
   CHECK_THAT(r.out, Catch::Contains("--layers") &&
                         Catch::Contains("NEURONS:P:Q[:tanh|identity][:nobias][:single]"));
+}
+
+TEST_CASE("a '+' in --layers adds a bypass stack, which --init linear refuses",
+          "[cli][model][layers]") {
+  auto& f = fixture();
+  const std::string model = (f.dir / "bypass.model").string();
+  const std::string spec = "4:1:1:tanh,2:1:1:identity+3:2:0:tanh,2:0:0:identity";
+  auto r = f.train(model, {"--layers", spec, "--init", "random"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  auto j = f.show(model);
+  CHECK(j["layers_spec"] == spec);
+  REQUIRE(j["layers"].size() == 4);
+  CHECK(j["layers"][2]["bypass"] == true);
+  CHECK(j["layers"][2]["inputs"] == 3);  // the bypass reads the network's inputs
+  auto refused = f.train((f.dir / "no.model").string(), {"--layers", spec});
+  CHECK(refused.exit_code == 1);
+  CHECK(refused.err.find("needs --init random") != std::string::npos);
 }

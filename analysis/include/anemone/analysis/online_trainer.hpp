@@ -26,6 +26,8 @@
 // never move a pole outside |z| <= kPoleRadius. All deltas are computed with the parameters of
 // step k, then every layer is updated. An update that would make a parameter non-finite is
 // skipped and counted (skipped_updates()), as is a step whose measurement is missing (NaN).
+// A network with a bypass outputs the sum of both stacks, and both output layers see its error;
+// the linear start's bypass (linear_init.hpp) is held fixed, as the batch trainer holds it.
 //
 // Data are normalized (as for the batch trainer). Lifetime: the trainer holds a reference to
 // the network, which it modifies; the network must outlive it. Not thread-safe.
