@@ -30,13 +30,15 @@ inline std::string slurp(const std::filesystem::path& path) {
 // Runs `pdflatex` on `file` (a name inside `folder`, run from there, \input paths relative to it);
 // true when it exits 0 and wrote the PDF. `log` receives the lines of the .log that report errors
 // (LaTeX's "! ..." lines), or the whole tail when there is none.
-inline bool pdflatex(const std::filesystem::path& folder, const std::string& file, std::string& log) {
+inline bool pdflatex(const std::filesystem::path& folder, const std::string& file,
+                     std::string& log) {
   const std::string stem = std::filesystem::path(file).stem().string();
-  const std::string command = "cd '" + folder.string() +
-                              "' && timeout 120 pdflatex -interaction=nonstopmode -halt-on-error '" +
-                              file + "' >/dev/null 2>&1";
-  const bool ok = std::system(command.c_str()) == 0 &&
-                  std::filesystem::exists(folder / (stem + ".pdf"));
+  const std::string command =
+      "cd '" + folder.string() +
+      "' && timeout 120 pdflatex -interaction=nonstopmode -halt-on-error '" + file +
+      "' >/dev/null 2>&1";
+  const bool ok =
+      std::system(command.c_str()) == 0 && std::filesystem::exists(folder / (stem + ".pdf"));
   const std::string text = slurp(folder / (stem + ".log"));
   log.clear();
   std::istringstream lines(text);
@@ -75,9 +77,9 @@ inline bool chromium_screenshot(const std::filesystem::path& html, const std::fi
   const std::string command =
       "timeout 120 chromium --headless --no-sandbox --disable-gpu --hide-scrollbars "
       "--no-first-run --user-data-dir='" +
-      profile.string() + "' --screenshot='" + png.string() + "' --window-size=" +
-      std::to_string(width) + "," + std::to_string(height) + " 'file://" + html.string() +
-      "' >/dev/null 2>&1";
+      profile.string() + "' --screenshot='" + png.string() +
+      "' --window-size=" + std::to_string(width) + "," + std::to_string(height) + " 'file://" +
+      html.string() + "' >/dev/null 2>&1";
   return std::system(command.c_str()) == 0 && std::filesystem::exists(png);
 }
 

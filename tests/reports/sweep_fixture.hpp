@@ -112,10 +112,12 @@ inline SweepReportInput synthetic_sweep_with_ensembles() {
   SweepReportInput input = synthetic_sweep();
   for (const auto& a : architectures()) {
     for (int fold = 0; fold < kFolds; ++fold)
-      input.ensembles.push_back({a.label(), fold, kSeeds, scores(a.base() + 1.0 + 0.5 * (fold - 2))});
+      input.ensembles.push_back(
+          {a.label(), fold, kSeeds, scores(a.base() + 1.0 + 0.5 * (fold - 2))});
   }
   input.transfer_missions = {"pool_1", "lake<script>_2"};
-  input.transfer.push_back({"pool_1", "P=2 Q=1 hidden=8", {{"pool_1", 70.5}, {"lake<script>_2", 40.25}}});
+  input.transfer.push_back(
+      {"pool_1", "P=2 Q=1 hidden=8", {{"pool_1", 70.5}, {"lake<script>_2", 40.25}}});
   input.transfer.push_back(
       {"lake<script>_2", "P=1 Q=1 hidden=4", {{"pool_1", 35.0}, {"lake<script>_2", 60.125}}});
   return input;

@@ -74,10 +74,10 @@ rank_by = { metric = "nrmse", horizon = 5 }
   REQUIRE(report.exit_code == 0);
 
   const std::string html = anemone::test::read_file(out / "report.html");
-  for (const char* section : {"Architectures", "Statistical comparison", "Transfer between missions",
-                              "Best configuration on held-out data",
-                              "Best configuration: Model and vehicle",
-                              "Best configuration: Residual tests", "Provenance"}) {
+  for (const char* section :
+       {"Architectures", "Statistical comparison", "Transfer between missions",
+        "Best configuration on held-out data", "Best configuration: Model and vehicle",
+        "Best configuration: Residual tests", "Provenance"}) {
     INFO(section);
     CHECK(html.find(std::string(">") + section + "<") != std::string::npos);
   }
@@ -122,8 +122,8 @@ rank_by = { metric = "nrmse", horizon = 5 }
   if (anemone::test::have_tool("chromium")) {
     anemone::test::TempDir profile;
     const auto png = dir / "screenshot.png";
-    REQUIRE(anemone::test::chromium_screenshot(out / "report.html", png, 1000, 3000,
-                                               profile.path()));
+    REQUIRE(
+        anemone::test::chromium_screenshot(out / "report.html", png, 1000, 3000, profile.path()));
     CHECK(anemone::test::ink_fraction(anemone::test::decode_png(anemone::test::read_file(png))) >
           0.03);
   } else {

@@ -21,7 +21,7 @@ using namespace anemone::reports;
 
 namespace {
 
-const std::set<std::string> kAllowedPackages = {"booktabs", "siunitx",   "graphicx",
+const std::set<std::string> kAllowedPackages = {"booktabs", "siunitx",  "graphicx",
                                                 "xcolor",   "etoolbox", "multirow"};
 
 // The documents every tool must read: the sweep report with ensembles and a transfer table, and
@@ -47,8 +47,9 @@ std::vector<std::filesystem::path> fragments(const std::filesystem::path& folder
 
 TEST_CASE("report.tex and every LaTeX fragment compile with pdflatex", "[reports][tools][latex]") {
   if (!test::have_tool("pdflatex")) {
-    WARN("pdflatex not installed (texlive-latex-recommended, texlive-latex-extra, "
-         "texlive-science): the LaTeX is not compiled");
+    WARN(
+        "pdflatex not installed (texlive-latex-recommended, texlive-latex-extra, "
+        "texlive-science): the LaTeX is not compiled");
     return;
   }
   for (const auto& [name, document] : documents()) {
@@ -78,8 +79,8 @@ TEST_CASE("report.tex and every LaTeX fragment compile with pdflatex", "[reports
         INFO(p);
         CHECK(kAllowedPackages.count(p) == 1);
       }
-      const std::string stem = "minimal-" + fragment.stem().string() + "-" +
-                               fragment.parent_path().filename().string();
+      const std::string stem =
+          "minimal-" + fragment.stem().string() + "-" + fragment.parent_path().filename().string();
       test::write_file(dir / (stem + ".tex"), test::minimal_document(relative));
       std::string fragment_log;
       CHECK(test::pdflatex(dir.path(), stem + ".tex", fragment_log));
