@@ -4,6 +4,7 @@
 // be refused with anemone::Error (never a crash, never another exception), or, where a flip
 // cannot change the meaning (a blank in the header swapped for another blank), load to exactly
 // the same model.
+#include <cstdio>
 #include <random>
 
 #include <catch2/catch.hpp>
@@ -84,6 +85,7 @@ TEST_CASE("random byte flips in a model file are refused or change nothing",
   std::uniform_int_distribution<int> mask(1, 255);
   std::uniform_int_distribution<int> how_many(1, 4);
   int refused = 0;
+  int loaded = 0;
   for (int i = 0; i < flips; ++i) {
     std::string bad = good;
     const int n = how_many(rng);
@@ -93,15 +95,20 @@ TEST_CASE("random byte flips in a model file are refused or change nothing",
     }
     if (bad == good) continue;
     INFO("flip " << i);
-    const std::string loaded = load(bad);
-    if (loaded.empty()) {
+    const std::string loaded_bytes = load(bad);
+    if (loaded_bytes.empty()) {
       ++refused;
     } else {
-      CHECK(loaded == reference);  // loaded: then it is the very same model
+      ++loaded;
+      CHECK(loaded_bytes == reference);  // loaded: then it is the very same model
     }
   }
   // Nearly every flip lands in the hashed payload; only blanks of the header may pass.
   CHECK(refused >= flips * 95 / 100);
+  std::printf(
+      "model file damage: %zu-byte file, every cut refused; %d random flips of 1 to 4 "
+      "bytes: %d refused, %d loaded the identical model\n",
+      good.size(), flips, refused, loaded);
 }
 
 TEST_CASE("a model with its training state in text and XML archives, cut or flipped, is refused",
