@@ -209,7 +209,19 @@ void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& dat
         "--init linear; a --layers spec with its own '+' bypass needs --init random)");
   network.initialize(random, options.init);
   const DataSplit split = split_data(data, options);
-  set_bypass(network, fit_linear_model(split.train));
+  ArxModel arx;
+  try {
+    arx = fit_linear_model(split.train);
+  } catch (const Error&) {
+    // Too little data for the ARX grid (segments shorter than its largest lags): no linear
+    // model to start from, so the bypass stays silent (its sum layer zero, held by Adam) and the
+    // layers start from their random draw, as with --init random.
+    const int sum = network.bypass_begin() + 1;
+    const Layer& S = network.layers()[static_cast<std::size_t>(sum)];
+    network.set_layer(sum, Matrix::Zero(S.W.rows(), S.W.cols()), S.c, S.B, S.g);
+    return;
+  }
+  set_bypass(network, arx);
   if (options.linear_epochs > 0) {
     // Output-error refinement: the bypass alone, on the loss the network is trained on, from the
     // ARX fit (epoch 0, kept unless an iteration beats it on the validation parts).

@@ -234,3 +234,28 @@ TEST_CASE("the observer recovers a linear system's non-zero initial state from t
   CHECK(sequence_loss(linear, {Sequence{u, y}}, loss, 1, InitialState::Observer) <= 1e-18);
   CHECK(sequence_loss(linear, {Sequence{u, y}}, loss, 1, InitialState::Zero) > 1e-4);
 }
+
+TEST_CASE("too little data for the ARX fit leaves the bypass silent and the layers random",
+          "[analysis][linear]") {
+  // Windows of 4 samples: no ARX row fits its largest lags, so there is no linear model.
+  Random random(4);
+  std::vector<Sequence> data;
+  for (int s = 0; s < 30; ++s) {
+    const Matrix u = smooth_inputs(random, 4, 3);
+    data.push_back({u, plant(u, random)});
+  }
+  TrainOptions options;
+  options.init_kind = InitKind::Linear;
+  options.window = 4;
+  options.warmup = 1;
+  options.val_fraction = 0;
+  options.epochs = 3;
+  DynamicNetwork net(linear_spec(3, 2, {4}));
+  TrainerState state;
+  const TrainSummary summary = train_batch(net, data, options, state);
+  CHECK(summary.status == TrainStatus::Completed);
+  const int sum = net.bypass_begin() + 1;
+  CHECK(net.layers()[static_cast<std::size_t>(sum)].W.cwiseAbs().maxCoeff() == 0.0);
+  CHECK(net.layers()[static_cast<std::size_t>(net.bypass_begin() - 1)].W.cwiseAbs().maxCoeff() >
+        0.0);
+}

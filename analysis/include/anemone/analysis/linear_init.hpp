@@ -80,6 +80,8 @@ Matrix simulate_observed(const DynamicNetwork& network, const ConstMatrixRef& in
 // The whole linear start on the training parts of `data` (split as train_batch() splits them):
 // main stack drawn from `random`, bypass = ARX fit refined for options.linear_epochs L-BFGS
 // iterations on the training loss (early-stopped on the validation parts), main output zeroed.
+// When the training parts are too short for the ARX fit, the bypass is silenced instead (its sum
+// layer zero) and the layers keep their random draw.
 void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& data,
                        const TrainOptions& options, Random& random);
 
