@@ -28,7 +28,8 @@ QString qs(const std::string& text) { return QString::fromStdString(text); }
 
 class Pages {
  public:
-  Pages(QPdfWriter& writer, QPainter& painter) : writer_(writer), painter_(painter) {
+  Pages(QPdfWriter& writer, QPainter& painter, bool landscape)
+      : writer_(writer), painter_(painter), landscape_(landscape) {
     painter_.scale(kResolution / 72.0, kResolution / 72.0);
     footer();
   }
@@ -95,7 +96,7 @@ class Pages {
   QPdfWriter& writer_;
   QPainter& painter_;
   int page_ = 1;
-  bool landscape_ = false;
+  bool landscape_;
 };
 
 std::string cell_text(const Cell& cell) {
@@ -130,12 +131,13 @@ std::vector<double> column_widths(const Table& table) {
   return widths;
 }
 
-// A table that a portrait page would shrink below 80 % gets landscape pages of its own (the
-// architecture table of a sweep with three horizons and two outputs), then portrait resumes.
+// A table that a portrait page would shrink below 70 % (its 8 pt text below 5.6 pt) gets
+// landscape pages of its own (the architecture table of a sweep with three horizons and two
+// outputs), then portrait resumes; a narrower one is scaled down where it stands.
 bool needs_landscape(const Table& table) {
   double total = 0.0;
   for (double w : column_widths(table)) total += w;
-  return total * 0.8 > kPageWidth - 2 * kMargin;
+  return total * 0.7 > kPageWidth - 2 * kMargin;
 }
 
 void draw_table(Pages& pages, const Table& table) {
@@ -280,13 +282,27 @@ class PdfWriter final : public Writer {
       QPdfWriter writer(&buffer);
       writer.setCreator(QStringLiteral("anemone"));
       writer.setTitle(qs(document.title));
-      writer.setPageLayout(QPageLayout(QPageSize(QPageSize::A4), QPageLayout::Portrait,
-                                       QMarginsF(0, 0, 0, 0), QPageLayout::Point));
+      // A document whose first table needs a landscape page and comes after text alone (a
+      // sweep report's summary, then its architecture table) opens in landscape, so that its
+      // first page is not left nearly empty.
+      bool open_landscape = false;
+      for (const auto& section : document.sections) {
+        const auto first =
+            std::find_if(section.blocks.begin(), section.blocks.end(),
+                         [](const Block& b) { return !std::holds_alternative<Paragraph>(b); });
+        if (first == section.blocks.end()) continue;
+        const auto* table = std::get_if<Table>(&*first);
+        open_landscape = table && needs_landscape(*table);
+        break;
+      }
+      writer.setPageLayout(QPageLayout(
+          QPageSize(QPageSize::A4), open_landscape ? QPageLayout::Landscape : QPageLayout::Portrait,
+          QMarginsF(0, 0, 0, 0), QPageLayout::Point));
       writer.setResolution(kResolution);
       QPainter painter;
       if (!painter.begin(&writer)) throw Error("cannot draw the PDF report");
       painter.setRenderHint(QPainter::Antialiasing, true);
-      Pages pages(writer, painter);
+      Pages pages(writer, painter, open_landscape);
       pages.text(document.title, report_font(16, true), 14.0);
       for (const auto& section : document.sections) {
         // A heading stays with (the start of) its first block, on a landscape page with it.

@@ -118,6 +118,12 @@ MeanStd trial_stat(const std::vector<const TrialResult*>& trials, const std::str
   return mean_std(values);
 }
 
+// Mean ± std of two or more values; one value alone has no spread to show.
+Cell stat_cell(const MeanStd& stat, int digits) {
+  return stat.n >= 2 ? Cell::mean_std(stat.mean, stat.std, digits)
+                     : Cell::number(stat.mean, digits);
+}
+
 double parse_or_nan(const std::string& text) { return parse_double(text).value_or(kNaN); }
 
 // Sorted distinct option values, numerically when they all parse as numbers.
@@ -160,7 +166,7 @@ Table architecture_table(const SweepReportInput& input,
   table.columns.push_back({"Rank", "", "", true});
 
   const auto baselines = baseline_names(input);
-  // Decimals per column from every value the column will show.
+  // Decimals per column from the configurations' values.
   const std::size_t metric_columns = input.horizons.size() * input.outputs.size() * 2;
   std::vector<std::vector<double>> column_values(metric_columns);
   std::vector<double> times;
@@ -175,15 +181,8 @@ Table architecture_table(const SweepReportInput& input,
     }
     times.push_back(s.mean_training_s);
   }
-  for (const auto& name : baselines) {
-    std::size_t k = 0;
-    for (const auto& h : input.horizons) {
-      for (const auto& o : input.outputs) {
-        column_values[k++].push_back(baseline_stat(input, name, h, o.name, "fit_pct").mean);
-        column_values[k++].push_back(baseline_stat(input, name, h, o.name, "rmse").mean);
-      }
-    }
-  }
+  // (The baselines print with the configurations' decimals: a far-off training mean must not
+  // round every configuration's RMSE to whole units.)
   // The rank score of each trial and baseline fold, for the score columns.
   auto trial_scores = [&](const std::vector<const TrialResult*>& trials) {
     std::vector<double> values;
@@ -226,16 +225,17 @@ Table architecture_table(const SweepReportInput& input,
       for (const auto& o : input.outputs) {
         const MeanStd fit = trial_stat(trials, h, o.name, "fit_pct");
         const MeanStd rmse = trial_stat(trials, h, o.name, "rmse");
-        row.push_back(Cell::mean_std(fit.mean, fit.std, digits[k++]));
-        row.push_back(Cell::mean_std(rmse.mean, rmse.std, digits[k++]));
+        row.push_back(stat_cell(fit, digits[k++]));
+        row.push_back(stat_cell(rmse, digits[k++]));
       }
     }
     const MeanStd score = trial_scores(trials);
-    row.push_back(Cell::mean_std(score.mean, score.std, score_digits));
+    row.push_back(stat_cell(score, score_digits));
     if (ensembles) {
-      row.push_back(s.ensemble_folds > 0
-                        ? Cell::mean_std(s.ensemble_score, s.ensemble_std, score_digits)
-                        : Cell::label("\u2014"));
+      row.push_back(
+          s.ensemble_folds > 0
+              ? stat_cell({s.ensemble_score, s.ensemble_std, s.ensemble_folds}, score_digits)
+              : Cell::label("\u2014"));
     }
     row.push_back(Cell::number(s.mean_training_s, time_digits));
     row.push_back(Cell::integer(s.rank));
@@ -250,12 +250,12 @@ Table architecture_table(const SweepReportInput& input,
       for (const auto& o : input.outputs) {
         const MeanStd fit = baseline_stat(input, name, h, o.name, "fit_pct");
         const MeanStd rmse = baseline_stat(input, name, h, o.name, "rmse");
-        row.push_back(Cell::mean_std(fit.mean, fit.std, digits[k++]));
-        row.push_back(Cell::mean_std(rmse.mean, rmse.std, digits[k++]));
+        row.push_back(stat_cell(fit, digits[k++]));
+        row.push_back(stat_cell(rmse, digits[k++]));
       }
     }
     const MeanStd score = baseline_scores(name);
-    row.push_back(Cell::mean_std(score.mean, score.std, score_digits));
+    row.push_back(stat_cell(score, score_digits));
     if (ensembles) row.push_back(Cell::label(""));
     row.push_back(Cell::label(""));
     row.push_back(Cell::label(""));
@@ -680,8 +680,10 @@ Document build_sweep_report(const SweepReportInput& input, const SweepReportOpti
   summary.blocks.emplace_back(Paragraph{
       format_int(static_cast<std::int64_t>(summaries.size())) + " configurations, " +
       format_int(static_cast<std::int64_t>(input.trials.size())) + " trials over " +
-      format_int(static_cast<std::int64_t>(folds.size())) + " folds and " +
-      format_int(static_cast<std::int64_t>(seeds.size())) + " seeds; horizons " + horizons +
+      format_int(static_cast<std::int64_t>(folds.size())) +
+      (folds.size() == 1 ? " fold and " : " folds and ") +
+      format_int(static_cast<std::int64_t>(seeds.size())) +
+      (seeds.size() == 1 ? " seed; horizons " : " seeds; horizons ") + horizons +
       " (seconds; inf = pure simulation). Ranked by the mean " + metric_name(metric) + " at " +
       horizon_title(horizon) + ", averaged over outputs. Best: " + best.configuration + " (" +
       format_fixed(best.score, 2) + (metric_unit(metric).empty() ? "" : " " + metric_unit(metric)) +

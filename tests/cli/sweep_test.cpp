@@ -157,7 +157,8 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
         (e["depth"]["nrmse"].get<double>() + e["heading"]["nrmse"].get<double>()) / 2;
     const auto table = csv_records(anemone::test::read_file(report_dir / "csv/architectures.csv"));
     const auto& header = table.front();
-    const auto column = std::find(header.begin(), header.end(), "NRMSE, horizon 5 s Ensemble mean");
+    // One fold: one ensemble per configuration, a plain number (no mean and std columns).
+    const auto column = std::find(header.begin(), header.end(), "NRMSE, horizon 5 s Ensemble");
     REQUIRE(column != header.end());
     bool found = false;
     for (const auto& row : table) {

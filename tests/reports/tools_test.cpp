@@ -127,7 +127,11 @@ TEST_CASE("every page of the PDF report renders in poppler", "[reports][tools][p
     test::TempDir pages_dir;
     const auto pages = test::pdf_pages(dir / "report.pdf", pages_dir.path());
     REQUIRE_FALSE(pages.empty());
-    CHECK(pages.front().height() > pages.front().width());  // A4 portrait
+    // A4, portrait or landscape (a sweep report opens in landscape for its wide table).
+    const double ratio =
+        static_cast<double>(std::max(pages.front().height(), pages.front().width())) /
+        std::min(pages.front().height(), pages.front().width());
+    CHECK(ratio == Approx(841.89 / 595.28).epsilon(0.01));
     double ink = 0.0;
     for (const auto& page : pages) {
       REQUIRE_FALSE(page.isNull());
@@ -157,16 +161,34 @@ TEST_CASE("a table too wide for a portrait page gets a landscape page, then port
     for (int c = 0; c < 18; ++c) row.push_back(Cell::mean_std(12.5 + r + c, 1.25, 2));
     wide.rows.push_back(std::move(row));
   }
-  document.sections.push_back({"Before", {Paragraph{"A portrait page first."}}});
+  document.sections.push_back({"Summary", {Paragraph{"Text alone before the wide table."}}});
   document.sections.push_back({"Wide table", {wide}});
   document.sections.push_back({"After", {Paragraph{"Portrait again."}}});
-  test::TempDir dir;
-  write_report(document, dir.path(), {Format::Pdf});
-  test::TempDir pages_dir;
-  const auto pages = test::pdf_pages(dir / "report.pdf", pages_dir.path());
-  REQUIRE(pages.size() == 3);
-  CHECK(pages[0].height() > pages[0].width());
-  CHECK(pages[1].width() > pages[1].height());  // the heading went with its table
-  CHECK(pages[2].height() > pages[2].width());
-  for (const auto& page : pages) CHECK(test::ink_above_footer(page) > 10);
+  auto pages_of = [](const Document& d, const test::TempDir& dir, const test::TempDir& pages_dir) {
+    write_report(d, dir.path(), {Format::Pdf});
+    return test::pdf_pages(dir / "report.pdf", pages_dir.path());
+  };
+  auto landscape = [](const QImage& page) { return page.width() > page.height(); };
+  {
+    // Only text before it: the document opens in landscape, no nearly empty first page.
+    test::TempDir dir;
+    test::TempDir pages_dir;
+    const auto pages = pages_of(document, dir, pages_dir);
+    REQUIRE(pages.size() == 2);
+    CHECK(landscape(pages[0]));
+    CHECK_FALSE(landscape(pages[1]));
+    for (const auto& page : pages) CHECK(test::ink_above_footer(page) > 10);
+  }
+  {
+    // After a portrait table: the wide one turns to a landscape page with its heading.
+    document.sections[0].blocks.emplace_back(test::sample_table());
+    test::TempDir dir;
+    test::TempDir pages_dir;
+    const auto pages = pages_of(document, dir, pages_dir);
+    REQUIRE(pages.size() == 3);
+    CHECK_FALSE(landscape(pages[0]));
+    CHECK(landscape(pages[1]));
+    CHECK_FALSE(landscape(pages[2]));
+    for (const auto& page : pages) CHECK(test::ink_above_footer(page) > 10);
+  }
 }
