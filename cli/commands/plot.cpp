@@ -66,8 +66,8 @@ void register_plot(CLI::App& app, Context& ctx) {
   auto* dataset = cmd->add_option("--dataset", args.dataset,
                                   "Stored dataset (hash or prefix); default: latest");
   cmd->add_flag("--raw", args.raw,
-                "The raw samples of every stream as stored (receive time, no resampling; "
-                "recorded gaps and holes as breaks) instead of a synchronized dataset")
+                "The raw samples of every stream as stored (no resampling, on the mission's "
+                "timeline; recorded gaps and holes as breaks) instead of a synchronized dataset")
       ->excludes(dataset);
   cmd->add_option("--channels", args.channels,
                   "Channels, comma-separated (CHANNEL or STREAM.CHANNEL); default: all")

@@ -1,10 +1,12 @@
 #include "anemone/reports/quick_look.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <map>
 #include <optional>
 
+#include "anemone/logger/timeline.hpp"
 #include "anemone/schema/error.hpp"
 #include "anemone/schema/numbers.hpp"
 
@@ -114,79 +116,101 @@ Figure raw_figure(logger::MissionStore& store, const logger::MissionInfo& missio
       picked.push_back(*found);
     }
   }
-  const auto origin = store.origin_ns(mission.id);
-  if (!origin) throw Error("mission '" + mission.meta.name + "' has no stored samples");
+  if (!store.origin_ns(mission.id))
+    throw Error("mission '" + mission.meta.name + "' has no stored samples");
+  // The mission's timeline, as datasets use it: the receive clock of a live recording, the
+  // vehicle's source clock for a replay faster than real time (logger/timeline.hpp).
+  const logger::Timeline timeline = logger::mission_timeline(store, mission);
   const auto gaps = store.gaps(mission.id);
 
-  // Each stream read once, split into runs at its gaps and holes.
-  std::map<std::size_t, logger::SampleBatch> batches;
-  std::map<std::size_t, std::vector<std::size_t>> breaks;  // sample indices starting a new run
+  // Each stream read once: its samples' mission times, and where its line breaks.
+  struct Raw {
+    logger::SampleBatch batch;
+    std::vector<double> time_s;     // per sample, NaN when not placeable
+    std::vector<std::size_t> cuts;  // sample indices that start a new run
+  };
+  std::map<std::size_t, Raw> raw;
   std::int64_t samples = 0;
   std::size_t holes = 0;
   std::size_t recorded = 0;
   for (const auto& p : picked) {
-    if (batches.contains(p.stream)) continue;
-    logger::SampleBatch batch = store.read(streams[p.stream].id);
-    std::vector<std::int64_t> steps;
-    for (std::size_t k = 1; k < batch.size(); ++k)
-      steps.push_back(batch.recv_ns[k] - batch.recv_ns[k - 1]);
-    std::int64_t median = 0;
-    if (!steps.empty()) {
-      std::vector<std::int64_t> sorted = steps;
-      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-      median = sorted[sorted.size() / 2];
+    if (raw.contains(p.stream)) continue;
+    Raw r;
+    r.batch = store.read(streams[p.stream].id);
+    const bool by_source = timeline.clock == logger::Clock::Source &&
+                           streams[p.stream].spec.has_source_time &&
+                           r.batch.src_ns.size() == r.batch.size();
+    for (std::size_t k = 0; k < r.batch.size(); ++k) {
+      const std::optional<std::int64_t> ns = by_source
+                                                 ? std::optional<std::int64_t>(r.batch.src_ns[k])
+                                                 : timeline.from_receive(r.batch.recv_ns[k]);
+      r.time_s.push_back(ns ? timeline.seconds(*ns) : std::numeric_limits<double>::quiet_NaN());
     }
+    // A hole: more than 5 mean sample intervals of the stream between two samples (the mean,
+    // not the median: receive times of a bursty link are mostly nearly equal).
+    double first = std::numeric_limits<double>::quiet_NaN();
+    double last = first;
+    for (double t : r.time_s) {
+      if (!std::isfinite(t)) continue;
+      if (!std::isfinite(first)) first = t;
+      last = t;
+    }
+    const double mean_step =
+        r.batch.size() > 1 ? (last - first) / static_cast<double>(r.batch.size() - 1) : 0.0;
     const auto stream_gaps = gaps_of(gaps, streams[p.stream].id);
-    std::vector<std::size_t> cuts;
-    for (std::size_t k = 1; k < batch.size(); ++k) {
-      const std::int64_t a = batch.recv_ns[k - 1];
-      const std::int64_t b = batch.recv_ns[k];
+    for (std::size_t k = 1; k < r.batch.size(); ++k) {
+      const std::int64_t a = r.batch.recv_ns[k - 1];
+      const std::int64_t b = r.batch.recv_ns[k];
       const bool in_gap = std::any_of(stream_gaps.begin(), stream_gaps.end(), [&](const auto& g) {
         return g.first < b && g.second > a;  // the gap lies (partly) between the two samples
       });
-      const bool hole = median > 0 && b - a > 5 * median;
+      const double step = r.time_s[k] - r.time_s[k - 1];
+      const bool hole = mean_step > 0.0 && std::isfinite(step) && step > 5.0 * mean_step;
       if (in_gap) ++recorded;
       if (hole && !in_gap) ++holes;
-      if (in_gap || hole) cuts.push_back(k);
+      if (in_gap || hole) r.cuts.push_back(k);
     }
-    samples += static_cast<std::int64_t>(batch.size());
-    breaks[p.stream] = std::move(cuts);
-    batches[p.stream] = std::move(batch);
+    samples += static_cast<std::int64_t>(r.batch.size());
+    raw[p.stream] = std::move(r);
   }
 
   Figure figure;
   figure.id = "mission-" + mission.meta.name + "-raw";
-  figure.caption =
-      "Mission " + mission.meta.name + ", raw samples as stored (no resampling) of " +
-      std::to_string(batches.size()) + " stream(s), " + std::to_string(samples) +
-      " samples; time from the first stored sample. Breaks in a line: " + std::to_string(recorded) +
-      " at recorded gaps, " + std::to_string(holes) +
-      " at holes longer than 5 median sample intervals.";
-  figure.panel_height_pt = 110.0;
+  figure.caption = "Mission " + mission.meta.name + ", raw samples as stored (no resampling) of " +
+                   std::to_string(raw.size()) + " stream(s), " + std::to_string(samples) +
+                   " samples, on the mission's " + std::string(logger::to_string(timeline.clock)) +
+                   " clock from its start. Breaks in a line: " + std::to_string(recorded) +
+                   " at recorded gaps, " + std::to_string(holes) +
+                   " at holes longer than 5 mean sample intervals." +
+                   (timeline.note.empty() ? "" : " " + timeline.note);
+  figure.panel_height_pt = 120.0;
   for (const auto& p : picked) {
     const auto& stream = streams[p.stream];
     const auto& ch = stream.spec.channels[p.column];
-    const logger::SampleBatch& batch = batches[p.stream];
+    const Raw& r = raw[p.stream];
     XYPlot plot;
+    plot.title = stream.spec.name + "." + ch.name;
     plot.x.label = "time";
     plot.x.unit = "s";
-    plot.y.label =
-        picked.size() > 1 && streams.size() > 1 ? stream.spec.name + "." + ch.name : ch.name;
+    plot.y.label = ch.name;
     plot.y.unit = ch.unit;
     Series series;
     series.colour = ch.role == logger::Role::Control ? 1 : 0;
     series.dash = 0;
-    const auto& cuts = breaks[p.stream];
     std::size_t next_cut = 0;
-    for (std::size_t k = 0; k < batch.size(); ++k) {
-      if (next_cut < cuts.size() && cuts[next_cut] == k) {
+    for (std::size_t k = 0; k < r.batch.size(); ++k) {
+      if (next_cut < r.cuts.size() && r.cuts[next_cut] == k) {
         // A NaN point breaks the line (figure.hpp).
         series.x.push_back(std::numeric_limits<double>::quiet_NaN());
         series.y.push_back(std::numeric_limits<double>::quiet_NaN());
         ++next_cut;
       }
-      series.x.push_back(static_cast<double>(batch.recv_ns[k] - *origin) * 1e-9);
-      series.y.push_back(batch.value(k, p.column));
+      const double value = r.batch.value(k, p.column);
+      // A missing reading (NaN) or an unplaceable time is left out, not a break: the line joins
+      // its neighbours, only gaps and holes break it.
+      if (!std::isfinite(value) || !std::isfinite(r.time_s[k])) continue;
+      series.x.push_back(r.time_s[k]);
+      series.y.push_back(value);
     }
     plot.series.push_back(std::move(series));
     figure.panels.push_back(std::move(plot));

@@ -65,15 +65,16 @@ TEST_CASE("plot --raw draws every stream as stored, broken at gaps and holes",
   REQUIRE(figure.panels.size() == 2);
   const auto& depth = std::get<reports::XYPlot>(figure.panels[0]);
   const auto& tau = std::get<reports::XYPlot>(figure.panels[1]);
-  CHECK(depth.y.label == "nav.depth");
+  CHECK(depth.title == "nav.depth");
+  CHECK(depth.y.label == "depth");
   CHECK(depth.y.unit == "m");
-  CHECK(tau.y.label == "thrust.tau_x");
+  CHECK(tau.title == "thrust.tau_x");
   // Every stored sample, no resampling, one break each.
   CHECK(depth.series.front().x.size() == 570 + 1);
   CHECK(breaks(depth.series.front()) == 1);
   CHECK(tau.series.front().x.size() == 1160 + 1);
   CHECK(breaks(tau.series.front()) == 1);
-  // Time from the mission's first stored sample, on the receive clock.
+  // Time from the mission's first stored sample, on the receive clock (no source times).
   CHECK(depth.series.front().x.front() == 0.0);
   CHECK(tau.series.front().x.front() == Approx(0.05));
   CHECK(figure.caption.find("1 at recorded gaps, 1 at holes") != std::string::npos);

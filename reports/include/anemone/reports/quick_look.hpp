@@ -18,11 +18,13 @@ namespace anemone::reports {
 Figure dataset_figure(const logger::Dataset& dataset, const std::vector<std::string>& channels);
 
 // The raw samples instead (`anemone plot --raw`): every stream's channels exactly as stored, no
-// resampling, on the receive-time axis in seconds from the mission's first stored sample (the
-// axis synchronized datasets use), one panel per channel (streams in the store's order). A line
-// breaks at every recorded gap of its stream or of the whole mission and at every hole longer
-// than 5 median sample intervals of the stream; the caption counts both. Channel names as for
-// dataset_figure; an unknown one is an anemone::Error listing the mission's channels.
+// resampling, on the mission's timeline in seconds from its start (the axis datasets use: the
+// receive clock of a live recording, the vehicle's source clock for a faster-than-real-time
+// replay; logger/timeline.hpp), one panel per channel titled STREAM.CHANNEL (streams in the
+// store's order). A line breaks at every recorded gap of its stream or of the whole mission and
+// at every hole longer than 5 mean sample intervals of the stream; the caption counts both. A
+// missing reading (NaN) is left out. Channel names as for dataset_figure; an unknown one is an
+// anemone::Error listing the mission's channels.
 Figure raw_figure(logger::MissionStore& store, const logger::MissionInfo& mission,
                   const std::vector<std::string>& channels);
 
