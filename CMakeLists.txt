@@ -3,6 +3,7 @@ project(anemone VERSION 0.1.0 LANGUAGES CXX)
 
 option(ANEMONE_BUILD_TESTS "Build the Catch2 test suites" ON)
 option(ANEMONE_BUILD_BENCH "Build the benchmarks in bench/" ON)
+option(ANEMONE_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang; scripts/fuzz.sh)" OFF)
 set(ANEMONE_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data"
     CACHE PATH "Folder with the real data (tartan_auv/, cascaded_tanks/); tests skip when absent")
 
@@ -44,4 +45,7 @@ if(ANEMONE_BUILD_TESTS)
 endif()
 if(ANEMONE_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(ANEMONE_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()

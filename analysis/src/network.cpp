@@ -234,6 +234,9 @@ namespace {
 // A and da/dtheta of neuron j from its theta.
 void derive_denominator(Layer& L, Index j) {
   const Index P = L.spec.P;
+  // No feedback: nothing to derive (and row() of the empty theta would offset a null pointer,
+  // which UBSan reports; found by fuzz/model_file_fuzz.cpp on a valid model file).
+  if (P == 0) return;
   Vector a(P);
   Matrix jac;
   theta_to_a(L.theta.row(j).transpose(), a, &jac);
