@@ -27,7 +27,9 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(fmt REQUIRED)
 find_package(CLI11 REQUIRED)
-find_package(Boost 1.74 REQUIRED COMPONENTS serialization)
+# Distributed sweeps (sweeps/src/mpi_*.cpp only): Boost.MPI over Open MPI.
+find_package(MPI REQUIRED COMPONENTS CXX)
+find_package(Boost 1.74 REQUIRED COMPONENTS serialization mpi)
 # Figures and paginated reports (reports/ only): QPainter on QImage, QSvgGenerator, QPdfWriter.
 find_package(Qt6 6.2 REQUIRED COMPONENTS Gui Svg)
 

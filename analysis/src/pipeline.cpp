@@ -608,6 +608,23 @@ ModelFile resume_model(ModelFile checkpoint, const std::vector<std::string>& dat
   return checkpoint;
 }
 
+void warm_start(ModelFile& model, const ModelFile& from) {
+  if (layers_text(model.spec) != layers_text(from.spec) ||
+      DynamicNetwork(model.spec).parameter_count() != from.network().parameter_count()) {
+    throw Error("cannot warm-start layers " + layers_text(model.spec) +
+                " from a model with layers " + layers_text(from.spec));
+  }
+  if (model.normalization.input_channels != from.normalization.input_channels ||
+      model.normalization.output_channels != from.normalization.output_channels) {
+    throw Error("cannot warm-start: the model to start from has other input or output channels");
+  }
+  model.parameters = from.parameters;
+  model.normalization = from.normalization;
+  model.options.initialize = false;
+  model.options.init_kind = InitKind::Random;  // no linear start over the given parameters
+  model.state = TrainerState{};
+}
+
 nlohmann::json summary_to_json(const TrainSummary& s) {
   auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
   nlohmann::json curve_train = nlohmann::json::array(), curve_val = nlohmann::json::array();
@@ -635,7 +652,11 @@ TrainSummary fit_model(ModelFile& model, const SequenceSet& data, const TrainCal
     // The paper's per-sample algorithm, `epochs` passes over the training segments, starting
     // from the seeded initialization.
     Random random(model.options.seed);
-    network.initialize(random, model.options.init);
+    if (model.options.initialize) {
+      network.initialize(random, model.options.init);
+    } else {
+      network.set_parameters(model.parameters);  // warm start
+    }
     const auto start = std::chrono::steady_clock::now();
     OnlineTrainer trainer(network, model.online);
     for (int epoch = 1; epoch <= model.options.epochs; ++epoch) {
@@ -682,7 +703,9 @@ TrainSummary fit_model(ModelFile& model, const SequenceSet& data, const TrainCal
                             {"skipped_updates", trainer.skipped_updates()},
                             {"seconds", summary.seconds}};
   } else {
-    if (model.state.started()) network.set_parameters(model.parameters);
+    // A resumed state, or a warm start (warm_start()), continues from the model's parameters.
+    if (model.state.started() || !model.options.initialize)
+      network.set_parameters(model.parameters);
     summary = train_batch(network, sequences, model.options, model.state, callbacks.on_epoch);
     model.parameters = network.parameters();  // the best epoch's parameters
   }

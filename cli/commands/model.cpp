@@ -39,6 +39,7 @@ struct TrainArgs {
   std::string dataset;
   int threads = 1;
   bool resume = false;
+  std::string warm_start;  // a model file to start from instead of a seeded initialization
   std::string out;
   std::string format = "binary";
   double checkpoint_every_s = 10.0;
@@ -213,6 +214,10 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   an::ModelFile model = resuming ? an::resume_model(std::move(checkpoint), hashes, job.exclude,
                                                     job.options.epochs, a.threads)
                                  : an::new_model(job, data, a.missions, hashes);
+  if (!resuming && !a.warm_start.empty()) {
+    an::warm_start(model, an::load_model_file(a.warm_start));
+    ctx.log("warm start from " + a.warm_start + " (its parameters and normalization)");
+  }
 
   const an::DynamicNetwork network(model.spec);
   ctx.log("training " + std::to_string(network.parameter_count()) + " parameters (layers " +
@@ -713,6 +718,12 @@ void register_model_commands(CLI::App& app, Context& ctx) {
   train->add_option("--threads", t.threads, "Worker threads (results do not depend on it)");
   train->add_flag("--resume", t.resume,
                   "Continue from MODEL.checkpoint (the same missions and data are required)");
+  train
+      ->add_option("--warm-start", t.warm_start,
+                   "Start from this model's parameters and normalization (the same architecture) "
+                   "instead of a seeded initialization: retraining on new missions")
+      ->type_name("MODEL")
+      ->check(CLI::ExistingFile);
   train->add_option("--out", t.out, "Model file to write")->required()->type_name("MODEL");
   train->add_option("--format", t.format, "Archive format of the model file")
       ->check(CLI::IsMember({"binary", "text", "xml"}));

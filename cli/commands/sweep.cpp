@@ -1,5 +1,5 @@
-// sweep plan | run | status | results | list | cancel | delete | export-model: architecture
-// sweeps with cross-validation over the trial store (sweeps/, docs/sweeps.md).
+// sweep plan | run | status | results | list | cancel | delete | merge | export-model:
+// architecture sweeps with cross-validation over the trial store (sweeps/, docs/sweeps.md).
 #include <unistd.h>
 
 #include <algorithm>
@@ -10,12 +10,18 @@
 #include <iostream>
 #include <thread>
 
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
 #include "anemone/analysis/random.hpp"
 #include "anemone/analysis/workload.hpp"
 #include "anemone/logger/export.hpp"
 #include "anemone/logger/recorder.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/sweeps/merge.hpp"
+#include "anemone/sweeps/mpi_runner.hpp"
 #include "anemone/sweeps/results.hpp"
+#include "anemone/sweeps/retrain.hpp"
 #include "anemone/sweeps/runner.hpp"
 #include "commands.hpp"
 
@@ -189,6 +195,7 @@ struct RunArgs {
   double checkpoint_every_s = 120.0;
   double lease_s = 60.0;
   bool json = false;
+  bool mpi = false;
 };
 
 std::string progress_line(const sw::Progress& p) {
@@ -200,15 +207,108 @@ std::string progress_line(const sw::Progress& p) {
               : std::string("ETA ?"));
 }
 
-void run_run(const Context& ctx, const RunArgs& a) {
-  const sw::SweepSpec spec = sw::load_sweep_spec(a.spec);
+// Under mpirun / srun: rank 0 does what run_run does over every rank (sweeps/mpi_runner.hpp);
+// the other ranks serve it and print nothing, so that --json stays one document.
+void run_run_mpi(const Context& ctx, const RunArgs& a, CLI::App& command) {
+  if (command.count("--workers") > 0) {
+    throw CLI::ValidationError("--workers",
+                               "does not apply with --mpi: every rank trains one trial "
+                               "at a time (mpirun -n N gives N trainers)");
+  }
+  logger::StopSignals signals;  // mpirun and srun forward SIGINT / SIGTERM to every rank
+  sw::MpiSession mpi;           // MPI_Init: the only place anemone initializes MPI
+  if (mpi.rank() != 0) {
+    sw::run_sweep_mpi_worker(mpi, [&] { return !signals.take().empty(); });
+    return;
+  }
+  std::atomic<bool> stop{false};
+  std::string reason;
+  const bool tty = isatty(STDERR_FILENO);
+  auto last_line = std::chrono::steady_clock::time_point{};
+  sw::RunOptions options;
+  options.checkpoint_every_s = a.checkpoint_every_s;
+  options.lease_s = a.lease_s;
+  options.stop = &stop;
+  options.log = [&](const std::string& line) {
+    if (ctx.verbose || (!tty && !ctx.quiet)) std::cerr << line << '\n';
+  };
+  options.progress = [&](const sw::Progress& progress) {
+    if (reason.empty()) {
+      reason = signals.take();
+      if (!reason.empty()) {
+        stop = true;
+        ctx.log("\nstopping on " + reason + ": running trials checkpoint and stay pending");
+      }
+    }
+    if (ctx.quiet) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (tty) {
+      std::cerr << "\r" << progress_line(progress) << "   " << std::flush;
+    } else if (now - last_line > std::chrono::seconds(10)) {
+      last_line = now;
+      std::cerr << progress_line(progress) << '\n';
+    }
+  };
   std::string id;
+  auto prepare = [&](schema::Database& db) {
+    const sw::SweepSpec spec = sw::load_sweep_spec(a.spec);
+    sw::PreparedSweep p =
+        sw::prepare_sweep(db, spec, [&](const std::string& line) { ctx.log(line); });
+    id = p.record.id;
+    ctx.log("sweep " + spec.name + " (" + id + "): " + std::to_string(p.trials.size()) +
+            " trials, " + std::to_string(mpi.size()) + " MPI rank(s)");
+    return p;
+  };
+  const auto start = std::chrono::steady_clock::now();
+  const sw::MpiRunSummary s = sw::run_sweep_mpi_root(mpi, ctx.db_path(), prepare, options);
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (tty && !ctx.quiet) std::cerr << '\n';
+  if (!reason.empty()) {
+    throw Error("sweep " + id + " stopped by " + reason + " with " +
+                std::to_string(s.counts.pending + s.counts.running) +
+                " trial(s) left; run the same command again to resume");
+  }
+  const auto& t = s.traffic;
+  const double per_trial = s.finished > 0 ? 1.0 / static_cast<double>(s.finished) : 0.0;
+  if (a.json) {
+    print_json(
+        {{"sweep_id", id},
+         {"done", s.counts.done},
+         {"failed", s.counts.failed},
+         {"pending", s.counts.pending},
+         {"running", s.counts.running},
+         {"mpi",
+          {{"ranks", s.ranks},
+           {"trials", s.finished},
+           {"trials_rank0", s.finished_by_root},
+           {"wall_s", wall},
+           {"messages_sent", t.messages_sent},
+           {"messages_received", t.messages_received},
+           {"bytes_sent", t.bytes_sent},
+           {"bytes_received", t.bytes_received},
+           {"messages_per_trial",
+            static_cast<double>(t.messages_sent + t.messages_received) * per_trial},
+           {"bytes_per_trial", static_cast<double>(t.bytes_sent + t.bytes_received) * per_trial},
+           {"worker_wait_s", s.worker_wait_s},
+           {"max_worker_wait_s", s.max_worker_wait_s}}}});
+  } else {
+    std::cout << "sweep " << id << ": " << s.counts.done << " done, " << s.counts.failed
+              << " failed of " << s.counts.total() << " trials on " << s.ranks
+              << " MPI rank(s); see anemone sweep results " << id << '\n';
+  }
+}
+
+void run_spec(const Context& ctx, const sw::SweepSpec& spec, const RunArgs& a) {
+  std::string id;
+  std::string parent;
   sw::TrialCounts counts;
   {
     auto db = ctx.open_db();
     const sw::PreparedSweep p =
         sw::prepare_sweep(db, spec, [&](const std::string& line) { ctx.log(line); });
     id = p.record.id;
+    parent = p.record.parent;
     ctx.log("sweep " + spec.name + " (" + id + "): " + std::to_string(p.trials.size()) +
             " trials, " + std::to_string(a.workers) + " worker(s)");
     // SIGINT / SIGTERM: running trials checkpoint and go back to pending; run again to resume.
@@ -251,16 +351,52 @@ void run_run(const Context& ctx, const RunArgs& a) {
     }
   }
   if (a.json) {
-    print_json({{"sweep_id", id},
-                {"done", counts.done},
-                {"failed", counts.failed},
-                {"pending", counts.pending},
-                {"running", counts.running}});
+    nlohmann::json j = {{"sweep_id", id},
+                        {"done", counts.done},
+                        {"failed", counts.failed},
+                        {"pending", counts.pending},
+                        {"running", counts.running}};
+    if (!parent.empty()) j["parent"] = parent;
+    print_json(j);
   } else {
     std::cout << "sweep " << id << ": " << counts.done << " done, " << counts.failed
               << " failed of " << counts.total() << " trials; see anemone sweep results " << id
               << '\n';
   }
+}
+
+void run_run(const Context& ctx, const RunArgs& a) {
+  run_spec(ctx, sw::load_sweep_spec(a.spec), a);
+}
+
+// ---- retrain ---------------------------------------------------------------------------------
+
+struct RetrainArgs {
+  std::string id;
+  std::vector<std::string> missions;
+  int top = 3;
+  RunArgs run;
+};
+
+void run_retrain(const Context& ctx, const RetrainArgs& a) {
+  sw::SweepSpec spec;
+  {
+    auto db = ctx.open_existing_db();
+    sw::TrialStore store(db);
+    const sw::SweepRecord parent = store.get_sweep(a.id);
+    const sw::TrialCounts c = store.counts(parent.id);
+    if (c.pending + c.running > 0) {
+      throw Error("sweep " + parent.id + " is not finished (" +
+                  std::to_string(c.pending + c.running) +
+                  " trial(s) left): finish it with sweep run, then retrain its best");
+    }
+    spec = sw::retrain_spec(parent, store.trials(parent.id), a.missions, a.top);
+    ctx.log("retraining configuration(s) " +
+            fmt::format("{}", fmt::join(spec.retrain_configurations, ", ")) + " of sweep " +
+            parent.id + " (the best " + std::to_string(spec.retrain_configurations.size()) +
+            " by mean " + spec.rank_by.metric + " at horizon " + spec.rank_by.horizon + ")");
+  }
+  run_spec(ctx, spec, a.run);
 }
 
 // ---- status ----------------------------------------------------------------------------------
@@ -439,6 +575,7 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
     print_json({{"sweep_id", sweep.id},
                 {"name", sweep.name},
                 {"state", sweep.state},
+                {"parent", sweep.parent.empty() ? nlohmann::json() : nlohmann::json(sweep.parent)},
                 {"rank_by", {{"metric", spec.rank_by.metric}, {"horizon", spec.rank_by.horizon}}},
                 {"trials", list},
                 {"baselines", baselines_json},
@@ -449,6 +586,12 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
   std::cout << "sweep " << sweep.name << " (" << sweep.id << "), ranked by mean "
             << spec.rank_by.metric << " at horizon " << spec.rank_by.horizon
             << " (mean over outputs, then over folds and seeds)\n";
+  if (!sweep.parent.empty()) {
+    const auto parent = store.find_sweep(sweep.parent);
+    std::cout << "retrained from sweep " << sweep.parent
+              << (parent ? " (" + parent->name + ")" : std::string(" (not in this database)"))
+              << ", each configuration warm-started from its models\n";
+  }
   std::printf("%4s  %-40s %10s %10s %6s %6s %9s\n", "rank", "configuration", "parameters",
               spec.rank_by.metric.c_str(), "done", "failed", "train");
   int rank = 1;
@@ -501,6 +644,7 @@ void run_list(const Context& ctx, bool json) {
     j["state"] = s.state;
     j["created_at"] = s.created_at;
     j["spec"] = s.spec_path;
+    j["parent"] = s.parent.empty() ? nlohmann::json() : nlohmann::json(s.parent);
     list.push_back(j);
   }
   if (json) {
@@ -549,7 +693,36 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
   r->add_option("--lease", run.lease_s,
                 "Seconds without a heartbeat after which another process takes a trial over");
   r->add_flag("--json", run.json, "End with one JSON object: sweep_id, done, failed");
-  r->callback([&ctx] { run_run(ctx, run); });
+  r->add_flag("--mpi", run.mpi,
+              "Run on the ranks of an MPI job (mpirun -n N anemone sweep run SPEC --mpi, or srun "
+              "under Slurm): rank 0 alone opens the database, hands out trials and trains "
+              "itself; only rank 0 prints (docs/sweeps.md)");
+  r->callback([&ctx, r] {
+    if (run.mpi) {
+      run_run_mpi(ctx, run, *r);
+    } else {
+      run_run(ctx, run);
+    }
+  });
+
+  static RetrainArgs retrain;
+  auto* rt = app.add_subcommand(
+      "retrain",
+      "Retrain the best configurations of a finished sweep on new missions, each warm-started "
+      "from the sweep's models, cross-validated as the sweep was: a new sweep linked to it "
+      "(docs/sweeps.md)");
+  rt->add_option("SWEEP_ID", retrain.id, "The sweep retrained (default: the latest)");
+  rt->add_option("--mission", retrain.missions, "New mission (repeatable)")->required();
+  rt->add_option("--top", retrain.top, "How many of the best configurations")
+      ->check(CLI::PositiveNumber);
+  rt->add_option("--workers", retrain.run.workers, "Trials trained at once, one thread each");
+  rt->add_option("--checkpoint-every", retrain.run.checkpoint_every_s,
+                 "Seconds between a long trial's saved trainer states");
+  rt->add_option("--lease", retrain.run.lease_s,
+                 "Seconds without a heartbeat after which another process takes a trial over");
+  rt->add_flag("--json", retrain.run.json,
+               "End with one JSON object: sweep_id, parent, done, failed");
+  rt->callback([&ctx] { run_retrain(ctx, retrain); });
 
   static std::string status_id;
   static bool status_json = false;
@@ -608,6 +781,43 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
     }
     store.delete_sweep(s.id);
     std::cout << "deleted sweep " << s.id << '\n';
+  });
+
+  static std::vector<std::string> merge_files;
+  static bool merge_json = false;
+  auto* mg = sweep->add_subcommand(
+      "merge",
+      "Bring the sweeps and trials of other databases (one per cluster job or laptop) into this "
+      "one: idempotent; trials of another kernel build or other datasets are refused");
+  mg->add_option("OTHER", merge_files, "Databases to merge from (read only)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  mg->add_flag("--json", merge_json, "Print one JSON document");
+  mg->callback([&ctx] {
+    auto db = ctx.open_db();
+    nlohmann::json all = nlohmann::json::array();
+    std::int64_t added = 0, skipped = 0, refused = 0;
+    for (const auto& file : merge_files) {
+      const sw::MergeSummary m = sw::merge_database(db, file);
+      added += m.added();
+      skipped += m.skipped();
+      refused += m.refused();
+      all.push_back(m.to_json());
+      if (merge_json) continue;
+      for (const auto& s : m.sweeps) {
+        std::cout << file << ": sweep " << s.name << " (" << s.id << ")"
+                  << (s.new_here ? ", new" : "") << ": " << s.added << " added, " << s.skipped
+                  << " skipped, " << s.refused << " refused\n";
+        for (const auto& why : s.reasons) std::cout << "  refused: " << why << '\n';
+      }
+      if (m.sweeps.empty()) std::cout << file << ": no sweeps\n";
+    }
+    if (merge_json) {
+      print_json({{"added", added}, {"skipped", skipped}, {"refused", refused}, {"sources", all}});
+    } else {
+      std::cout << "merged " << merge_files.size() << " database(s): " << added << " added, "
+                << skipped << " skipped, " << refused << " refused\n";
+    }
   });
 
   static std::string export_key, export_out;

@@ -10,6 +10,7 @@
 #include "anemone/logger/mapping.hpp"
 #include "anemone/schema/error.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/sweeps/retrain.hpp"
 
 namespace anemone::sweeps {
 namespace {
@@ -46,7 +47,18 @@ PreparedSweep prepare_sweep(schema::Database& db, const SweepSpec& spec,
     p.hashes[m] = hashes.front();
   }
   p.folds = make_folds(spec, p.data);
-  p.trials = plan_trials(spec, p.folds, p.hashes);
+  InitTrials init;
+  if (!spec.retrain_parent.empty()) {
+    TrialStore trials_store(db);
+    const SweepRecord parent = trials_store.get_sweep(spec.retrain_parent);
+    const auto parent_trials = trials_store.trials(parent.id);
+    init = warm_start_trials(spec, stored_spec(parent), parent_trials);
+    for (const auto& [slot, key] : init) {
+      if (!p.init_models.contains(key)) p.init_models[key] = trials_store.model(key);
+    }
+    p.record.parent = parent.id;
+  }
+  p.trials = plan_trials(spec, p.folds, p.hashes, init);
 
   nlohmann::json datasets(p.hashes);
   nlohmann::json folds = nlohmann::json::array();
@@ -129,8 +141,14 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
           }
           return !stop;
         };
-        const TrialOutcome outcome = run_trial(trial, sweep.spec, sweep.data, sweep.hashes,
-                                               callbacks, resume ? &*resume : nullptr, &baselines);
+        std::optional<an::ModelFile> init;
+        if (!trial.init_trial.empty()) {
+          init = an::model_file_from_bytes(sweep.init_models.at(trial.init_trial),
+                                           "model of trial " + trial.init_trial.substr(0, 12));
+        }
+        const TrialOutcome outcome =
+            run_trial(trial, sweep.spec, sweep.data, sweep.hashes, callbacks,
+                      resume ? &*resume : nullptr, &baselines, init ? &*init : nullptr);
         if (outcome.interrupted) {
           ws.release(trial.key, me);
           continue;

@@ -141,7 +141,7 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
   }
   SweepSpec spec;
   spec.text = text;
-  r.known_keys(root, "", {"name", "data", "train", "grid", "cv", "eval", "report"});
+  r.known_keys(root, "", {"name", "data", "train", "grid", "cv", "eval", "report", "retrain"});
   if (const auto* n = root.get("name")) spec.name = r.text(*n, "name");
   if (spec.name.empty()) r.fail(&root, "", "missing key 'name' (the sweep's name, a string)");
 
@@ -354,6 +354,32 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
       }
     }
   }
+
+  // [retrain]
+  if (const auto* n = root.get("retrain")) {
+    const auto* retrain = n->as_table();
+    if (!retrain) r.fail(n, "retrain", "expected a table [retrain]");
+    r.known_keys(*retrain, "[retrain]", {"parent", "configurations"});
+    const auto* parent = retrain->get("parent");
+    if (!parent) r.fail(n, "[retrain]", "missing key 'parent' (the id of the sweep retrained)");
+    spec.retrain_parent = r.text(*parent, "[retrain] parent");
+    const auto* list = retrain->get("configurations");
+    const auto* a = list ? list->as_array() : nullptr;
+    if (!a || a->empty())
+      r.fail(list ? list : n, "[retrain] configurations", "expected a non-empty array of integers");
+    const auto total = static_cast<std::int64_t>(spec.grid_configurations().size());
+    for (const auto& item : *a) {
+      auto v = item.value_exact<std::int64_t>();
+      if (!v || *v < 1 || *v > total) {
+        r.fail(&item, "[retrain] configurations",
+               "expected configuration numbers from 1 to " + std::to_string(total));
+      }
+      if (std::find(spec.retrain_configurations.begin(), spec.retrain_configurations.end(), *v) !=
+          spec.retrain_configurations.end())
+        r.fail(&item, "[retrain] configurations", std::to_string(*v) + " is listed twice");
+      spec.retrain_configurations.push_back(static_cast<int>(*v));
+    }
+  }
   return spec;
 }
 
@@ -363,25 +389,38 @@ nlohmann::json SweepSpec::canonical() const {
     grid_json.push_back({{"option", axis.option}, {"values", axis.values}});
   nlohmann::json imports_json = nlohmann::json::array();
   for (const auto& i : imports) imports_json.push_back({{"mission", i.mission}});
-  return {{"name", name},
-          {"missions", missions},
-          {"imports", imports_json},
-          {"fixed", an::resolve_train_options(fixed)},
-          {"grid", grid_json},
-          {"cv",
-           {{"scheme", to_string(scheme)},
-            {"folds", folds},
-            {"seeds", seeds},
-            {"per_mission", per_mission},
-            {"train", train_missions},
-            {"test", test_missions}}},
-          {"eval",
-           {{"horizons", horizons},
-            {"warmup_s", warmup_s ? nlohmann::json(*warmup_s) : nlohmann::json()}}},
-          {"report", {{"metric", rank_by.metric}, {"horizon", rank_by.horizon}}}};
+  nlohmann::json j = {{"name", name},
+                      {"missions", missions},
+                      {"imports", imports_json},
+                      {"fixed", an::resolve_train_options(fixed)},
+                      {"grid", grid_json},
+                      {"cv",
+                       {{"scheme", to_string(scheme)},
+                        {"folds", folds},
+                        {"seeds", seeds},
+                        {"per_mission", per_mission},
+                        {"train", train_missions},
+                        {"test", test_missions}}},
+                      {"eval",
+                       {{"horizons", horizons},
+                        {"warmup_s", warmup_s ? nlohmann::json(*warmup_s) : nlohmann::json()}}},
+                      {"report", {{"metric", rank_by.metric}, {"horizon", rank_by.horizon}}}};
+  // Only a retrain sweep has the key, so that every other sweep keeps its id.
+  if (!retrain_parent.empty()) {
+    j["retrain"] = {{"parent", retrain_parent}, {"configurations", retrain_configurations}};
+  }
+  return j;
 }
 
 std::vector<an::TrainOptionValues> SweepSpec::configurations() const {
+  std::vector<an::TrainOptionValues> all = grid_configurations();
+  if (retrain_configurations.empty()) return all;
+  std::vector<an::TrainOptionValues> chosen;
+  for (int c : retrain_configurations) chosen.push_back(all.at(static_cast<std::size_t>(c - 1)));
+  return chosen;
+}
+
+std::vector<an::TrainOptionValues> SweepSpec::grid_configurations() const {
   std::vector<an::TrainOptionValues> out = {fixed};
   for (const auto& axis : grid) {
     std::vector<an::TrainOptionValues> next;

@@ -39,7 +39,7 @@ bool process_gone(std::int64_t pid) {
 
 constexpr const char* kSweepColumns =
     "id, name, spec_path, spec_text, spec_json, datasets, folds, kernels, state, created_at, "
-    "coalesce(finished_at, '')";
+    "coalesce(finished_at, ''), coalesce(parent, '')";
 
 SweepRecord read_sweep(const schema::Statement& s) {
   SweepRecord r;
@@ -54,6 +54,7 @@ SweepRecord read_sweep(const schema::Statement& s) {
   r.state = s.column_text(8);
   r.created_at = s.column_text(9);
   r.finished_at = s.column_text(10);
+  r.parent = s.column_text(11);
   return r;
 }
 
@@ -84,7 +85,7 @@ void TrialStore::register_sweep(const SweepRecord& sweep, const std::vector<Tria
   }
   auto insert_sweep = db_.prepare(
       "INSERT INTO sweeps (id, name, spec_path, spec_text, spec_json, datasets, folds, kernels, "
-      "state, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'active', ?) "
+      "state, created_at, parent) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 'active', ?, nullif(?, '')) "
       "ON CONFLICT (id) DO UPDATE SET spec_path = excluded.spec_path, "
       "state = CASE WHEN state = 'cancelled' THEN 'active' ELSE state END");
   insert_sweep.bind(1, sweep.id)
@@ -95,7 +96,8 @@ void TrialStore::register_sweep(const SweepRecord& sweep, const std::vector<Tria
       .bind(6, sweep.datasets.dump())
       .bind(7, sweep.folds.dump())
       .bind(8, sweep.kernels)
-      .bind(9, utc_now_iso8601());
+      .bind(9, utc_now_iso8601())
+      .bind(10, sweep.parent);
   insert_sweep.run();
   auto insert_trial = db_.prepare(
       "INSERT OR IGNORE INTO trials (key, configuration, fold, seed, train_command) "

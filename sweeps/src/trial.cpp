@@ -54,7 +54,8 @@ std::string train_command(const an::TrainOptionValues& given, const Fold& fold) 
 }
 
 std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold>& folds,
-                                   const std::map<std::string, std::string>& dataset_hashes) {
+                                   const std::map<std::string, std::string>& dataset_hashes,
+                                   const InitTrials& init) {
   std::vector<TrialSpec> trials;
   const auto configurations = spec.configurations();
   for (std::size_t c = 0; c < configurations.size(); ++c) {
@@ -68,6 +69,19 @@ std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold
         t.fold = fold;
         t.seed = seed;
         t.train_command = train_command(t.given, fold);
+        if (!spec.retrain_parent.empty()) {
+          auto it = init.find({t.configuration, seed});
+          if (it == init.end()) {
+            throw Error("retrain sweep: no model of sweep " + spec.retrain_parent +
+                        " to start configuration " + std::to_string(c + 1) + ", seed " +
+                        std::to_string(seed) + " from");
+          }
+          t.init_trial = it->second;
+          // The same command line, after exporting the parent's model it starts from.
+          const std::string model = it->second.substr(0, 12) + ".model";
+          t.train_command = "anemone sweep export-model --trial " + it->second + " --out " + model +
+                            " && " + t.train_command + " --warm-start " + model;
+        }
         const an::TrainJob job = an::make_train_job(t.given);
         t.cost = an::flops_per_step(an::network_spec(job)) * job.options.epochs;
         nlohmann::json datasets = nlohmann::json::object();
@@ -77,7 +91,7 @@ std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold
         nlohmann::json fold_json = fold.to_json();
         fold_json.erase("index");  // the same fold in another sweep is the same data
         fold_json.erase("label");
-        const nlohmann::json identity = {
+        nlohmann::json identity = {
             {"numerics", kNumericsVersion},
             {"datasets", datasets},
             {"configuration", t.resolved},
@@ -86,6 +100,7 @@ std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold
             {"eval",
              {{"horizons", spec.horizons},
               {"warmup_s", spec.warmup_s ? nlohmann::json(*spec.warmup_s) : nlohmann::json()}}}};
+        if (!t.init_trial.empty()) identity["init"] = t.init_trial;  // other keys unchanged
         t.key = logger::sha256_hex(identity.dump());
         trials.push_back(std::move(t));
       }
@@ -123,7 +138,7 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
                        const std::map<std::string, an::SequenceSet>& data,
                        const std::map<std::string, std::string>& dataset_hashes,
                        const TrialCallbacks& callbacks, const an::ModelFile* resume,
-                       BaselineCache* baselines) {
+                       BaselineCache* baselines, const an::ModelFile* init) {
   TrialOutcome out;
   try {
     const auto start = std::chrono::steady_clock::now();
@@ -141,6 +156,11 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
         resume ? an::resume_model(*resume, hashes, job.exclude, job.options.epochs, 1)
                : an::new_model(job, train_data, trial.fold.train_missions, hashes,
                                baselines ? &fitted : nullptr);
+    if (!resume && !trial.init_trial.empty()) {
+      if (!init)
+        throw Error("trial " + trial.key.substr(0, 12) + ": the model to start from is missing");
+      an::warm_start(model, *init);  // as `train --warm-start` does
+    }
     an::TrainCallbacks train_callbacks;
     if (callbacks.on_epoch) {
       train_callbacks.on_epoch = [&](const an::EpochReport& r, const an::TrainerState& state) {

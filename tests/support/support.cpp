@@ -82,6 +82,12 @@ std::filesystem::path source_dir() { return ANEMONE_SOURCE_DIR; }
 std::filesystem::path anemone_binary() { return ANEMONE_BINARY; }
 
 RunResult run_anemone(const std::vector<std::string>& args) {
+  std::vector<std::string> argv = {anemone_binary().string()};
+  argv.insert(argv.end(), args.begin(), args.end());
+  return run_program(argv);
+}
+
+RunResult run_program(const std::vector<std::string>& argv_in) {
   // Output goes to temporary files rather than pipes, so a chatty child never blocks.
   TempDir dir;
   auto out_path = dir / "stdout";
@@ -95,13 +101,11 @@ RunResult run_anemone(const std::vector<std::string>& args) {
     ::dup2(out, 1);
     ::dup2(err, 2);
     ::dup2(in, 0);
-    std::vector<std::string> storage;
-    storage.push_back(anemone_binary().string());
-    storage.insert(storage.end(), args.begin(), args.end());
+    std::vector<std::string> storage = argv_in;
     std::vector<char*> argv;
     for (auto& s : storage) argv.push_back(s.data());
     argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
+    ::execvp(argv[0], argv.data());
     ::_exit(127);
   }
   int status = 0;

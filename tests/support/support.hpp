@@ -41,6 +41,9 @@ struct RunResult {
 
 // Runs the anemone binary with `args` (no shell), capturing stdout and stderr.
 RunResult run_anemone(const std::vector<std::string>& args);
+// Runs `argv` (argv[0] looked up on PATH, no shell), capturing stdout and stderr; stdin is
+// /dev/null. Killed by a signal: exit_code 128 + the signal.
+RunResult run_program(const std::vector<std::string>& argv);
 
 // Switches the C locale (setlocale(LC_ALL)) and the global C++ locale to one that writes decimal
 // commas (pl_PL.UTF-8, else de_DE.UTF-8) for its lifetime, and restores both on destruction: what

@@ -89,7 +89,8 @@ struct TrainOptions {
   Index anchor_stride = 1;  // with a horizon: a window from every s-th sample (LossSpec); 0: the
                             // consecutive windows of eval only (one anchor phase)
   bool initialize = true;   // draw initial parameters from the seed; false:
-                            // start from the network's current parameters
+                            // start from the network's current parameters (a warm
+                            // start, itself the epoch-0 candidate for the best epoch)
   InitOptions init;
   InitKind init_kind = InitKind::Random;
   int linear_epochs = 200;  // Linear: L-BFGS iterations of the output-error refinement (0: ARX)

@@ -133,6 +133,13 @@ ModelFile new_model(const TrainJob& job, const SequenceSet& data,
 ModelFile resume_model(ModelFile checkpoint, const std::vector<std::string>& dataset_hashes,
                        const std::vector<TimeRange>& exclude, int epochs, int threads);
 
+// Warm start (`train --warm-start MODEL`, `anemone retrain`): `model` (new_model()'s, on the new
+// training data) starts from `from`'s parameters and normalization instead of a seeded
+// initialization, so that before its first step it computes exactly `from`'s function; the
+// seed still orders the training windows. Its baselines, provenance and options stay the new
+// ones. Error naming both when the architectures differ.
+void warm_start(ModelFile& model, const ModelFile& from);
+
 struct TrainCallbacks {
   std::function<void(const std::string&)> log;  // progress lines (online passes)
   // After every epoch (batch) or pass (online; `state` then holds nothing): return false to stop.

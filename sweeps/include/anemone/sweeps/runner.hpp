@@ -30,10 +30,13 @@ struct PreparedSweep {
   std::vector<Fold> folds;
   std::vector<TrialSpec> trials;
   SweepRecord record;  // id: the hash of the canonical spec and the dataset hashes
+  // A retrain sweep's warm starts: parent trial key -> its model file's bytes.
+  std::map<std::string, std::string> init_models;
 };
 
 // Imports the [[data.import]] missions the database lacks, synchronizes every mission (datasets
-// stored by content hash) and plans the trials. Writes nothing about the sweep itself.
+// stored by content hash) and plans the trials (a [retrain] spec: with the parent's models to
+// start from, read from the database). Writes nothing about the sweep itself.
 PreparedSweep prepare_sweep(schema::Database& db, const SweepSpec& spec,
                             const std::function<void(const std::string&)>& log = {});
 

@@ -63,11 +63,21 @@ struct SweepSpec {
   std::optional<double> warmup_s;               // eval --warmup; default: eval's
   RankBy rank_by;
 
+  // [retrain] (written by `anemone retrain`): this sweep retrains configurations of the sweep
+  // `retrain_parent`, each trial warm-started from the parent's model of its configuration and
+  // seed; `retrain_configurations` are the chosen configurations of [grid] (1-based, in the
+  // grid's row-major order, as `sweep run` numbers them), best first. Empty: an ordinary sweep.
+  std::string retrain_parent;
+  std::vector<int> retrain_configurations;
+
   // Everything that determines the sweep's trials, keys sorted (the sweep id hashes it).
   nlohmann::json canonical() const;
   // The train options of every configuration: `fixed` plus one value of every grid axis, in
-  // row-major order of the axes as written (the last axis varies fastest).
+  // row-major order of the axes as written (the last axis varies fastest); with [retrain] only
+  // the chosen ones, in their order.
   std::vector<analysis::TrainOptionValues> configurations() const;
+  // Every configuration of the grid, [retrain] or not.
+  std::vector<analysis::TrainOptionValues> grid_configurations() const;
 };
 
 SweepSpec load_sweep_spec(const std::filesystem::path& path);

@@ -34,6 +34,7 @@ struct SweepRecord {
   std::string state = "active";  // active | cancelled | finished
   std::string created_at;
   std::string finished_at;
+  std::string parent;  // retrain: the sweep whose best configurations this one retrains; or ""
 };
 
 struct TrialCounts {

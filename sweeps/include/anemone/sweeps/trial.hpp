@@ -37,16 +37,24 @@ struct TrialSpec {
   Fold fold;
   std::uint64_t seed = 1;
   std::string train_command;  // `anemone train ...` without --db and --out
+  // A retrain trial: the parent sweep's trial whose model it starts from (warm start; part of
+  // the key). Empty: a seeded initialization.
+  std::string init_trial;
   // Relative training cost (FLOPs per sample step x maximum epochs): workers take the dearest
   // pending trials first, so that no long trial is left alone at the end (results do not
   // depend on the order).
   double cost = 0.0;
 };
 
+// (configuration index, seed) -> the key of the trial whose model a retrain trial starts from.
+using InitTrials = std::map<std::pair<int, std::uint64_t>, std::string>;
+
 // Every trial of `spec`: configurations, then folds, then seeds (the sweep's order).
-// `dataset_hashes`: mission -> dataset hash.
+// `dataset_hashes`: mission -> dataset hash. `init`: a retrain sweep's warm starts (every
+// configuration and seed must have one).
 std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold>& folds,
-                                   const std::map<std::string, std::string>& dataset_hashes);
+                                   const std::map<std::string, std::string>& dataset_hashes,
+                                   const InitTrials& init = {});
 
 // The command line of a trial's training: `anemone train --mission M ... --exclude ... --OPTION
 // VALUE ...` with the spec's options (the rest take their defaults, as in the trial), values
@@ -89,13 +97,15 @@ class BaselineCache {
 };
 
 // Runs one trial on `data` (every mission's sequences, as load_sequences gives them), from
-// `resume` (a checkpoint of the same trial) when given.
+// `resume` (a checkpoint of the same trial) when given, else warm-started from `init` (the model
+// of trial.init_trial; required when that is set).
 TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
                        const std::map<std::string, analysis::SequenceSet>& data,
                        const std::map<std::string, std::string>& dataset_hashes,
                        const TrialCallbacks& callbacks = {},
                        const analysis::ModelFile* resume = nullptr,
-                       BaselineCache* baselines = nullptr);
+                       BaselineCache* baselines = nullptr,
+                       const analysis::ModelFile* init = nullptr);
 
 // The sequences of `missions` from `data`, appended in the order given (as load_sequences does).
 analysis::SequenceSet gather(const std::map<std::string, analysis::SequenceSet>& data,

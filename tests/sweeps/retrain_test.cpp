@@ -1,0 +1,94 @@
+// Retraining: a warm-started model starts from its parent's parameters (it computes exactly the
+// parent's function before its first step) and training on the new mission does not end worse
+// than the parent there; a retrain spec keeps the parent's settings and names its configurations.
+#include <catch2/catch.hpp>
+
+#include "anemone/analysis/pipeline.hpp"
+#include "anemone/analysis/workload.hpp"
+#include "anemone/schema/error.hpp"
+#include "anemone/sweeps/retrain.hpp"
+
+namespace an = anemone::analysis;
+namespace sw = anemone::sweeps;
+
+namespace {
+
+an::SequenceSet mission(const std::string& name, std::uint64_t seed) {
+  an::SequenceSet set;
+  set.rate_hz = 10;
+  set.input_channels = {{"u1", "N", false}, {"u2", "N", false}, {"u3", "N", false}};
+  set.output_channels = {{"y1", "m", false}, {"y2", "deg", false}};
+  const an::Sequence seq = an::synthetic_sequence(1500, seed);
+  set.inputs.push_back(seq.inputs);
+  set.outputs.push_back(seq.outputs);
+  set.start_s.push_back(0.0);
+  set.mission.push_back(name);
+  return set;
+}
+
+an::TrainJob job() {
+  return an::make_train_job({{"inputs", "u1,u2,u3"},
+                             {"outputs", "y1,y2"},
+                             {"rate", "10"},
+                             {"hidden", "4"},
+                             {"epochs", "40"},
+                             {"window", "100"},
+                             {"train-warmup", "10"},
+                             {"patience", "0"}});
+}
+
+// The trainer's loss of `model` on `data` (normalized by the model's own normalization).
+double loss(const an::ModelFile& model, const an::SequenceSet& data) {
+  return an::sequence_loss(model.network(), an::normalized_sequences(data, model.normalization),
+                           model.options.loss(), 1);
+}
+
+}  // namespace
+
+TEST_CASE(
+    "a warm-started model starts from its parent's parameters and ends at least as good on the "
+    "new mission's training data",
+    "[sweeps][retrain]") {
+  const an::SequenceSet old_data = mission("old", 7);
+  const an::SequenceSet new_data = mission("new", 11);
+  an::ModelFile parent = an::new_model(job(), old_data, {"old"}, {"h-old"});
+  an::fit_model(parent, old_data);
+
+  an::ModelFile child = an::new_model(job(), new_data, {"new"}, {"h-new"});
+  an::warm_start(child, parent);
+  CHECK(child.parameters == parent.parameters);
+  // Before its first step it is the parent, bit for bit, on the new data.
+  const auto before_child = an::simulate_model(child, new_data);
+  const auto before_parent = an::simulate_model(parent, new_data);
+  REQUIRE(before_child.size() == before_parent.size());
+  for (std::size_t s = 0; s < before_child.size(); ++s) CHECK(before_child[s] == before_parent[s]);
+
+  const double start = loss(parent, new_data);
+  const an::TrainSummary summary = an::fit_model(child, new_data);
+  CHECK(summary.epochs_run == 40);
+  const double end = loss(child, new_data);
+  INFO("parent " << start << ", retrained " << end);
+  CHECK(end <= start);
+  // A fresh model of the same data and seed ends elsewhere: the start mattered.
+  an::ModelFile fresh = an::new_model(job(), new_data, {"new"}, {"h-new"});
+  an::fit_model(fresh, new_data);
+  CHECK(fresh.parameters != child.parameters);
+  // Provenance stays the new training's.
+  CHECK(child.info["missions"] == nlohmann::json::array({"new"}));
+}
+
+TEST_CASE("warm start refuses a model of another architecture, naming both", "[sweeps][retrain]") {
+  const an::SequenceSet data = mission("m", 7);
+  an::ModelFile a = an::new_model(job(), data, {"m"}, {"h"});
+  an::TrainJob other = job();
+  other.architecture.hidden = {8};
+  an::ModelFile b = an::new_model(other, data, {"m"}, {"h"});
+  try {
+    an::warm_start(b, a);
+    FAIL("no error");
+  } catch (const anemone::Error& e) {
+    const std::string m = e.what();
+    CHECK(m.find(an::layers_text(a.spec)) != std::string::npos);
+    CHECK(m.find(an::layers_text(b.spec)) != std::string::npos);
+  }
+}
