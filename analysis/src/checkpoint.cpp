@@ -102,14 +102,17 @@ void scalar(Ar& ar, const char* name, double& v) {
   doubles(ar, name, &v, 1);
 }
 
-// Sizes are checked against a bound before allocation, so a malformed archive cannot request
-// an absurd amount of memory.
-constexpr std::int64_t kMaxElements = std::int64_t{1} << 34;
+// Sizes are checked before allocation against what the payload can hold (every element takes
+// at least one byte in any archive format), so a malformed or relabelled archive (a file of one
+// format version read as another: the version is in the header, outside the payload's hash)
+// cannot request more memory than its own size.
+thread_local std::int64_t g_payload_bytes = std::int64_t{1} << 34;
 
 template <class Ar>
 void size_field(Ar& ar, const char* name, std::int64_t& n) {
   ar& make_nvp(name, n);
-  if (n < 0 || n > kMaxElements) throw Error(std::string("field ") + name + " has an invalid size");
+  if (n < 0 || n > g_payload_bytes)
+    throw Error(std::string("field ") + name + " has an invalid size");
 }
 
 template <class Ar>
@@ -117,6 +120,8 @@ void matrix(Ar& ar, const char* name, Matrix& m) {
   std::int64_t rows = m.rows(), cols = m.cols();
   size_field(ar, (std::string(name) + "_rows").c_str(), rows);
   size_field(ar, (std::string(name) + "_cols").c_str(), cols);
+  if (cols > 0 && rows > g_payload_bytes / cols)
+    throw Error(std::string("field ") + name + " has an invalid size");
   if constexpr (Ar::is_loading::value) m.resize(rows, cols);
   doubles(ar, name, m.data(), static_cast<std::size_t>(m.size()));
 }
@@ -285,6 +290,7 @@ std::string encode(const Checkpoint& checkpoint, ArchiveFormat format) {
 
 Checkpoint decode(const std::string& payload, ArchiveFormat format, int version) {
   Checkpoint c;
+  g_payload_bytes = static_cast<std::int64_t>(payload.size());
   std::istringstream in(payload, std::ios::binary);
   switch (format) {
     case ArchiveFormat::Binary: {

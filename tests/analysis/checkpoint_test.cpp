@@ -192,6 +192,21 @@ TEST_CASE("a truncated, corrupted, wrong-version or foreign file is refused with
     CHECK_THROWS_WITH(load_checkpoint(path), Catch::Contains("format version 4") &&
                                                  Catch::Contains("reads versions 1 to 3"));
   }
+  SECTION("relabelled as an older format version (the header is outside the hash)") {
+    // A version-3 payload read by the rules of versions 1 and 2 is misaligned: a clear error,
+    // and never an allocation larger than the file (the sizes are bounded by the payload).
+    for (ArchiveFormat format : {ArchiveFormat::Binary, ArchiveFormat::Text, ArchiveFormat::Xml}) {
+      save_checkpoint(path, full_checkpoint(), format);
+      const std::string file = anemone::test::read_file(path);
+      for (const char* older : {" 2 ", " 1 "}) {
+        std::string bad = file;
+        bad.replace(file.find(" 3 "), 3, older);
+        anemone::test::write_file(path, bad);
+        INFO(to_string(format) << " as version" << older);
+        CHECK_THROWS_AS(load_checkpoint(path), anemone::Error);
+      }
+    }
+  }
   SECTION("not a checkpoint") {
     anemone::test::write_file(path, "time_s,depth\n0,1\n");
     CHECK_THROWS_WITH(load_checkpoint(path), Catch::Contains("not an anemone checkpoint"));
