@@ -319,7 +319,8 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   };
 
   Vector gradient;
-  const Index frozen_from = options.init_kind == InitKind::Linear && network.has_bypass()
+  // (Also after a warm start from such a model, whose init_kind is then random.)
+  const Index frozen_from = has_linear_bypass(network.spec())
                                 ? network.offsets(network.bypass_begin()).W
                                 : network.parameter_count();
   while (state.epoch < options.epochs) {

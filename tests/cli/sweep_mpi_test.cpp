@@ -146,8 +146,13 @@ TEST_CASE(
   CHECK(j["pending"] == 0);
   CHECK(j["mpi"]["ranks"] == 3);
   CHECK(j["mpi"]["trials"] == 12);
-  CHECK(j["mpi"]["trials_rank0"].get<int>() < 12);             // the workers trained some
-  CHECK(j["mpi"]["messages_per_trial"].get<double>() >= 2.0);  // an assignment and a report
+  CHECK(j["mpi"]["trials_rank0"].get<int>() < 12);  // the workers trained some
+  // An assignment and a report per trial a worker trained (rank 0's own trials need none, and
+  // how many it trains depends on timing).
+  const int worker_trials = j["mpi"]["trials"].get<int>() - j["mpi"]["trials_rank0"].get<int>();
+  CHECK(j["mpi"]["messages_sent"].get<int>() + j["mpi"]["messages_received"].get<int>() >=
+        2 * worker_trials);
+  CHECK(j["mpi"]["messages_per_trial"].get<double>() > 0.0);
   CHECK(j["mpi"]["bytes_per_trial"].get<double>() > 0.0);
   const auto after = results(db);
   CHECK(metrics_by_key(after) == reference);
