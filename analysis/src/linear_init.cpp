@@ -134,7 +134,8 @@ Matrix run_linear_stack(const DynamicNetwork& network, int first, const ConstMat
   for (Index k = 0; k < w; ++k) {
     for (Index q = Q; q >= 1; --q) phi.col(q) = phi.col(q - 1);
     for (Index p = P; p >= 1; --p) gamma.col(p) = gamma.col(p - 1);
-    phi.col(0) = F.W * inputs.row(k).transpose() + F.c;
+    phi.col(0).noalias() = F.W * inputs.row(k).transpose();  // no temporary per sample
+    phi.col(0) += F.c;
     for (Index j = 0; j < n; ++j) {
       double v = 0.0;
       for (Index q = 0; q <= Q; ++q) v += F.B(j, q) * phi(j, q);

@@ -174,19 +174,13 @@ bool starts_with_ensemble(const std::string& content) {
 
 }  // namespace
 
-bool is_ensemble_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::string first(std::string(kEnsembleMagic).size() + 1, '\0');
-  in.read(first.data(), static_cast<std::streamsize>(first.size()));
-  return in && starts_with_ensemble(first);
-}
-
 ModelFile load_model_file(const std::string& path) {
-  if (is_ensemble_file(path))
+  const std::string content = read_file(path);  // one read, for the check and the model
+  if (starts_with_ensemble(content))
     throw Error(path +
                 " holds an ensemble of models (train --seeds); eval, predict, report "
                 "and model show read it, --resume and export take one model");
-  return from_checkpoint(load_checkpoint(path), path);
+  return model_file_from_bytes(content, path);
 }
 
 void save_models(const std::string& path, const std::vector<ModelFile>& models,

@@ -207,6 +207,56 @@ std::string progress_line(const sw::Progress& p) {
               : std::string("ETA ?"));
 }
 
+// The console side of a sweep run, shared by the threaded and the MPI runs: log lines, the
+// progress line (redrawn on a terminal, every 10 s otherwise), and SIGINT / SIGTERM turned into a
+// stop request (running trials checkpoint and go back to pending; run again to resume).
+// options() captures this object: keep it alive and in place while the run lasts.
+struct ConsoleRun {
+  ConsoleRun(const Context& c, logger::StopSignals& s) : ctx(c), signals(s) {}
+  const Context& ctx;
+  logger::StopSignals& signals;
+  std::atomic<bool> stop{false};
+  std::string reason;  // the signal that stopped the run, empty otherwise
+  const bool tty = isatty(STDERR_FILENO);
+  std::chrono::steady_clock::time_point last_line{};
+
+  sw::RunOptions options(const RunArgs& a) {
+    sw::RunOptions o;
+    o.checkpoint_every_s = a.checkpoint_every_s;
+    o.lease_s = a.lease_s;
+    o.stop = &stop;
+    o.log = [this](const std::string& line) {
+      if (ctx.verbose || (!tty && !ctx.quiet)) std::cerr << line << '\n';
+    };
+    o.progress = [this](const sw::Progress& progress) {
+      if (reason.empty()) {
+        reason = signals.take();
+        if (!reason.empty()) {
+          stop = true;
+          ctx.log("\nstopping on " + reason + ": running trials checkpoint and stay pending");
+        }
+      }
+      if (ctx.quiet) return;
+      const auto now = std::chrono::steady_clock::now();
+      if (tty) {
+        std::cerr << "\r" << progress_line(progress) << "   " << std::flush;
+      } else if (now - last_line > std::chrono::seconds(10)) {
+        last_line = now;
+        std::cerr << progress_line(progress) << '\n';
+      }
+    };
+    return o;
+  }
+  // Ends the progress line; Error naming the signal when one stopped the run.
+  void finish(const std::string& id, std::int64_t left) const {
+    if (tty && !ctx.quiet) std::cerr << '\n';
+    if (!reason.empty()) {
+      throw Error("sweep " + id + " stopped by " + reason + " with " + std::to_string(left) +
+                  " trial(s) left; run the same command again to resume");
+    }
+  }
+};
+
 // Under mpirun / srun: rank 0 does what run_run does over every rank (sweeps/mpi_runner.hpp);
 // the other ranks serve it and print nothing, so that --json stays one document.
 void run_run_mpi(const Context& ctx, const RunArgs& a, CLI::App& command) {
@@ -221,34 +271,8 @@ void run_run_mpi(const Context& ctx, const RunArgs& a, CLI::App& command) {
     sw::run_sweep_mpi_worker(mpi, [&] { return !signals.take().empty(); });
     return;
   }
-  std::atomic<bool> stop{false};
-  std::string reason;
-  const bool tty = isatty(STDERR_FILENO);
-  auto last_line = std::chrono::steady_clock::time_point{};
-  sw::RunOptions options;
-  options.checkpoint_every_s = a.checkpoint_every_s;
-  options.lease_s = a.lease_s;
-  options.stop = &stop;
-  options.log = [&](const std::string& line) {
-    if (ctx.verbose || (!tty && !ctx.quiet)) std::cerr << line << '\n';
-  };
-  options.progress = [&](const sw::Progress& progress) {
-    if (reason.empty()) {
-      reason = signals.take();
-      if (!reason.empty()) {
-        stop = true;
-        ctx.log("\nstopping on " + reason + ": running trials checkpoint and stay pending");
-      }
-    }
-    if (ctx.quiet) return;
-    const auto now = std::chrono::steady_clock::now();
-    if (tty) {
-      std::cerr << "\r" << progress_line(progress) << "   " << std::flush;
-    } else if (now - last_line > std::chrono::seconds(10)) {
-      last_line = now;
-      std::cerr << progress_line(progress) << '\n';
-    }
-  };
+  ConsoleRun console{ctx, signals};
+  const sw::RunOptions options = console.options(a);
   std::string id;
   auto prepare = [&](schema::Database& db) {
     const sw::SweepSpec spec = sw::load_sweep_spec(a.spec);
@@ -263,12 +287,7 @@ void run_run_mpi(const Context& ctx, const RunArgs& a, CLI::App& command) {
   const sw::MpiRunSummary s = sw::run_sweep_mpi_root(mpi, ctx.db_path(), prepare, options);
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (tty && !ctx.quiet) std::cerr << '\n';
-  if (!reason.empty()) {
-    throw Error("sweep " + id + " stopped by " + reason + " with " +
-                std::to_string(s.counts.pending + s.counts.running) +
-                " trial(s) left; run the same command again to resume");
-  }
+  console.finish(id, s.counts.pending + s.counts.running);
   const auto& t = s.traffic;
   const double per_trial = s.finished > 0 ? 1.0 / static_cast<double>(s.finished) : 0.0;
   if (a.json) {
@@ -313,42 +332,11 @@ void run_spec(const Context& ctx, const sw::SweepSpec& spec, const RunArgs& a) {
             " trials, " + std::to_string(a.workers) + " worker(s)");
     // SIGINT / SIGTERM: running trials checkpoint and go back to pending; run again to resume.
     logger::StopSignals signals;
-    std::atomic<bool> stop{false};
-    std::string reason;
-    const bool tty = isatty(STDERR_FILENO);
-    auto last_line = std::chrono::steady_clock::time_point{};
-    sw::RunOptions options;
+    ConsoleRun console{ctx, signals};
+    sw::RunOptions options = console.options(a);
     options.workers = a.workers;
-    options.checkpoint_every_s = a.checkpoint_every_s;
-    options.lease_s = a.lease_s;
-    options.stop = &stop;
-    options.log = [&](const std::string& line) {
-      if (ctx.verbose || (!tty && !ctx.quiet)) std::cerr << line << '\n';
-    };
-    options.progress = [&](const sw::Progress& progress) {
-      if (reason.empty()) {
-        reason = signals.take();
-        if (!reason.empty()) {
-          stop = true;
-          ctx.log("\nstopping on " + reason + ": running trials checkpoint and stay pending");
-        }
-      }
-      if (ctx.quiet) return;
-      const auto now = std::chrono::steady_clock::now();
-      if (tty) {
-        std::cerr << "\r" << progress_line(progress) << "   " << std::flush;
-      } else if (now - last_line > std::chrono::seconds(10)) {
-        last_line = now;
-        std::cerr << progress_line(progress) << '\n';
-      }
-    };
     counts = sw::run_sweep(db.path(), p, options);
-    if (tty && !ctx.quiet) std::cerr << '\n';
-    if (!reason.empty()) {
-      throw Error("sweep " + id + " stopped by " + reason + " with " +
-                  std::to_string(counts.pending + counts.running) +
-                  " trial(s) left; run the same command again to resume");
-    }
+    console.finish(id, counts.pending + counts.running);
   }
   if (a.json) {
     nlohmann::json j = {{"sweep_id", id},

@@ -87,7 +87,6 @@ ModelFile model_file_from_bytes(const std::string& bytes, const std::string& nam
 void save_models(const std::string& path, const std::vector<ModelFile>& models,
                  ArchiveFormat format = ArchiveFormat::Binary);
 std::vector<ModelFile> load_models(const std::string& path);
-bool is_ensemble_file(const std::string& path);
 
 // The models of an ensemble (`eval` / `predict` with several --model, each file one model or an
 // ensemble file whose members are taken in order): loaded in the order given. Every model must
