@@ -310,7 +310,11 @@ void run_run_mpi(const Context& ctx, const RunArgs& a, CLI::App& command) {
             static_cast<double>(t.messages_sent + t.messages_received) * per_trial},
            {"bytes_per_trial", static_cast<double>(t.bytes_sent + t.bytes_received) * per_trial},
            {"worker_wait_s", s.worker_wait_s},
-           {"max_worker_wait_s", s.max_worker_wait_s}}}});
+           {"max_worker_wait_s", s.max_worker_wait_s},
+           {"trials_by_rank", s.finished_by_rank},
+           {"root_store_s", s.root_store_s},
+           {"root_receive_s", s.root_receive_s},
+           {"root_idle_s", s.root_idle_s}}}});
   } else {
     std::cout << "sweep " << id << ": " << s.counts.done << " done, " << s.counts.failed
               << " failed of " << s.counts.total() << " trials on " << s.ranks

@@ -3,15 +3,19 @@
 // Protocol (every message a Boost.MPI packed archive of one struct below, one tag per kind):
 //   worker -> 0   Hello       once: host, pid, kernel build, numerics version
 //   0 -> worker   Setup       once: the spec's text, or why this rank is refused
-//   worker -> 0   Report      "ready" (empty key) at first, then each trial's outcome; each
-//                             Report asks for the next trial
+//   worker -> 0   Report      "ready" (empty key) at first, then one per Assignment: its
+//                             outcome, or "interrupted" (with a checkpoint when it had started)
 //   0 -> worker   Assignment  a trial (with its checkpoint and the missions this rank lacks), or
-//                             the end of the job
+//                             the end of the job; rank 0 keeps kTrialsPerWorker trials assigned
+//                             to each worker (the one it trains, the next queued), topping it up
+//                             on each Report
 //   worker -> 0   Checkpoint  a running trial's trainer state, every checkpoint_every_s
-//   0 -> worker   Stop        stop the running trial (checkpoint, back to pending)
+//   0 -> worker   Stop        stop: the running trial checkpoints, the queued ones go back
 //   worker -> 0   Fatal       an error outside any trial: rank 0 stops the job and reports it
 // Waiting ranks poll (MPI_Iprobe and a short sleep) rather than block: Open MPI's blocking
-// receive spins on a core that a trainer could use.
+// receive spins on a core that a trainer could use. For the same reason every message after the
+// start is posted (MPI_Isend, Channel::post): a blocking send of more than the eager limit spins
+// until the receiver takes it, and rank 0 takes messages only between its epochs.
 #include <unistd.h>
 
 #include <algorithm>
@@ -26,9 +30,12 @@
 #include <boost/serialization/vector.hpp>
 #include <chrono>
 #include <cmath>
+#include <deque>
+#include <memory>
 #include <optional>
 #include <set>
 #include <thread>
+#include <vector>
 
 #include "anemone/schema/error.hpp"
 #include "anemone/schema/numbers.hpp"
@@ -174,6 +181,11 @@ TrialSpec trial_from_text(const std::string& text) {
 
 // ---- Sending and receiving, counted ----
 
+// A rank that has work never waits for another one to take a message: everything but the start
+// (Hello, Setup) is posted (MPI_Isend) and completes while the sender goes on; the archive lives
+// in the outbox until then. A blocking send of a model-sized message (above Open MPI's eager
+// limit, 4 kB in shared memory) waits until the receiver matches it: a worker reporting a trial
+// used to spin in MPI_Send until rank 0's next epoch.
 class Channel {
  public:
   explicit Channel(const mpi::communicator& world) : world_(world) {}
@@ -183,18 +195,47 @@ class Channel {
     mpi::packed_oarchive oa(world_);
     oa << message;
     world_.send(dest, tag, oa);
-    ++traffic_.messages_sent;
-    traffic_.bytes_sent += static_cast<std::int64_t>(oa.size());
+    count_sent(oa.size());
+  }
+
+  template <class T>
+  void post(int dest, Tag tag, const T& message) {
+    auto oa = std::make_unique<mpi::packed_oarchive>(world_);
+    *oa << message;
+    count_sent(oa->size());
+    mpi::request request = world_.isend(dest, tag, *oa);
+    outbox_.push_back({std::move(oa), request});
+  }
+
+  // Completes what it can of the posted messages; true when none is left.
+  bool flush() {
+    std::erase_if(outbox_, [](Posted& p) { return !p.request.active() || p.request.test(); });
+    return outbox_.empty();
+  }
+
+  // Waits (without spinning) until every posted message is taken, for at most `limit`; what is
+  // left then is cancelled (its receiver has ended the job).
+  void drain(std::chrono::milliseconds limit) {
+    const auto deadline = Clock::now() + limit;
+    auto pause = std::chrono::microseconds(20);
+    while (!flush() && Clock::now() < deadline) {
+      std::this_thread::sleep_for(pause);
+      pause = std::min(pause * 2, std::chrono::microseconds(2000));
+    }
+    for (auto& p : outbox_) p.request.cancel();
+    outbox_.clear();
   }
 
   template <class T>
   T receive(int source, int tag) {
+    const auto start = Clock::now();
     mpi::packed_iarchive ia(world_);
     world_.recv(source, tag, ia);
     ++traffic_.messages_received;
     traffic_.bytes_received += static_cast<std::int64_t>(ia.size());
     T message;
     ia >> message;
+    receive_s_ += since(start);
     return message;
   }
 
@@ -202,22 +243,35 @@ class Channel {
     return world_.iprobe(source, tag);
   }
 
-  // Waits for a message from `source` with `tag` without spinning a core: probes, then sleeps a
-  // little longer each time up to 2 ms (a reply to a worker usually comes within microseconds).
+  // Waits for a message from `source` with `tag` without spinning a core: probes (completing
+  // posted messages meanwhile), then sleeps a little longer each time up to 2 ms (a reply to a
+  // worker usually comes within microseconds).
   mpi::status wait(int source, int tag) {
     auto pause = std::chrono::microseconds(20);
     for (;;) {
       if (auto st = world_.iprobe(source, tag)) return *st;
+      flush();
       std::this_thread::sleep_for(pause);
       pause = std::min(pause * 2, std::chrono::microseconds(2000));
     }
   }
 
   const MpiTraffic& traffic() const { return traffic_; }
+  double receive_s() const { return receive_s_; }  // in receive(): unpacking included
 
  private:
+  struct Posted {
+    std::unique_ptr<mpi::packed_oarchive> archive;  // what `request` sends
+    mpi::request request;
+  };
+  void count_sent(std::size_t bytes) {
+    ++traffic_.messages_sent;
+    traffic_.bytes_sent += static_cast<std::int64_t>(bytes);
+  }
   const mpi::communicator& world_;
   MpiTraffic traffic_;
+  std::vector<Posted> outbox_;
+  double receive_s_ = 0.0;
 };
 
 std::string hostname() { return WorkerId::self(0).host; }
@@ -238,6 +292,11 @@ int MpiSession::size() const { return impl_->world.size(); }
 // ---- Rank 0 ----
 
 namespace {
+
+// How many trials a worker holds at once: the one it trains and the next, so that it starts the
+// next one the moment it reports the last (rank 0 answers only between its own epochs, and not
+// during its own trial's linear start, evaluation and database writes).
+constexpr std::size_t kTrialsPerWorker = 2;
 
 class Root {
  public:
@@ -291,6 +350,7 @@ class Root {
     setup.checkpoint_every_s = options_.checkpoint_every_s;
     for (int i = 1; i < n; ++i) channel_.send(i, kSetup, setup);
     workers_.resize(static_cast<std::size_t>(n));
+    finished_by_rank_.assign(static_cast<std::size_t>(n), 0);
     start_ = Clock::now();
     last_beat_ = start_;
 
@@ -313,26 +373,46 @@ class Root {
     summary.ranks = n;
     summary.finished = finished_;
     summary.finished_by_root = finished_by_root_;
+    summary.finished_by_rank = finished_by_rank_;
     summary.traffic = channel_.traffic();
     summary.worker_wait_s = wait_s_;
     summary.max_worker_wait_s = max_wait_s_;
+    summary.root_store_s = store_s_;
+    summary.root_receive_s = channel_.receive_s();
+    summary.root_idle_s = idle_s_;
     return summary;
   }
 
  private:
+  struct Held {
+    std::string key;
+    Clock::time_point sent;
+  };
   struct WorkerState {
-    std::optional<std::string> key;  // the trial it trains
-    Clock::time_point started;
-    bool waiting = false;  // asked for a trial and got none yet
-    bool ended = false;    // told the job is over
+    std::vector<Held> trials;  // assigned and not reported yet, in the order sent
+    bool waiting = false;      // holds fewer than kTrialsPerWorker: nothing was left to claim
+    bool ended = false;        // told the job is over
     bool leaving = false;
     std::set<std::string> missions;  // whose data it holds
     std::set<std::string> models;    // which retrain start models it holds
+
+    bool holds(const std::string& key) const {
+      return std::any_of(trials.begin(), trials.end(), [&](const Held& h) { return h.key == key; });
+    }
+    // Forgets `key`; when it was sent.
+    std::optional<Clock::time_point> take(const std::string& key) {
+      auto it =
+          std::find_if(trials.begin(), trials.end(), [&](const Held& h) { return h.key == key; });
+      if (it == trials.end()) return std::nullopt;
+      const auto sent = it->sent;
+      trials.erase(it);
+      return sent;
+    }
   };
 
   bool any_busy() const {
     return std::any_of(workers_.begin(), workers_.end(),
-                       [](const WorkerState& w) { return w.key.has_value(); });
+                       [](const WorkerState& w) { return !w.trials.empty(); });
   }
 
   bool stopping() const {
@@ -358,14 +438,14 @@ class Root {
     for (;;) {
       serve();
       if (stopping()) return;
-      // Rank 0 trains when there is a trial nobody waits for; the workers waiting with nothing
-      // to do (only at the end, or while leases of another process run out) are retried
-      // every second.
+      // Rank 0 trains when there is a trial no worker asks for; the workers holding fewer
+      // trials than they could (only at the end, or while leases of another process run out)
+      // are retried every second.
       if (Clock::now() - last_claim_attempt > std::chrono::seconds(1)) {
         last_claim_attempt = Clock::now();
         for (int r = 1; r < world_.size(); ++r) {
           const auto& w = workers_[static_cast<std::size_t>(r)];
-          if (w.waiting && !w.leaving) dispatch(r);
+          if (w.waiting && !w.leaving) refill(r);
         }
         if (auto claimed = store_->claim(sweep_->record.id, worker_id(0), options_.lease_s)) {
           train_here(*claimed);
@@ -375,19 +455,22 @@ class Root {
         // Nothing left to claim and nothing running: the sweep is over.
         if (!any_busy()) return;
       }
+      const auto idle = Clock::now();
       std::this_thread::sleep_for(std::chrono::microseconds(200));
+      idle_s_ += since(idle);
     }
   }
 
   // Handles every message that has arrived, then the periodic duties.
   void serve() {
     while (auto st = channel_.poll()) handle(st->source(), st->tag());
+    channel_.flush();
     const auto now = Clock::now();
     if (now - last_beat_ > std::chrono::seconds(5)) {
       last_beat_ = now;
       for (int r = 1; r < world_.size(); ++r) {
-        const auto& w = workers_[static_cast<std::size_t>(r)];
-        if (w.key) store_->heartbeat(*w.key, worker_id(r));
+        for (const auto& h : workers_[static_cast<std::size_t>(r)].trials)
+          store_->heartbeat(h.key, worker_id(r));
       }
       if (own_key_) store_->heartbeat(*own_key_, worker_id(0));
       if (store_->sweep_state(sweep_->record.id) == "cancelled") cancelled_ = true;
@@ -402,30 +485,27 @@ class Root {
         Report r = channel_.receive<Report>(source, kReport);
         wait_s_ += r.waited_s;
         max_wait_s_ = std::max(max_wait_s_, r.waited_s);
-        const std::optional<std::string> key = w.key;
-        const double seconds = since(w.started);
-        w.key.reset();
+        const auto sent = r.key.empty() ? std::nullopt : w.take(r.key);
         w.leaving = w.leaving || r.leaving;
-        // The next trial goes out before this one's result is written: the worker trains while
-        // rank 0 writes.
-        if (!w.leaving && !stopping()) {
-          dispatch(source);
-        } else {
-          w.waiting = true;
-        }
-        if (!r.key.empty() && key && *key == r.key) store_report(source, r, seconds);
+        // The worker's next trials go out before this one's result is written.
+        if (!w.leaving && !stopping()) refill(source);
+        if (sent) store_report(source, r, since(*sent));
         break;
       }
       case kCheckpoint: {
         const auto c = channel_.receive<CheckpointMessage>(source, kCheckpoint);
-        if (w.key && *w.key == c.key) store_->save_checkpoint(c.key, worker_id(source), c.bytes);
+        if (w.holds(c.key)) {
+          const auto start = Clock::now();
+          store_->save_checkpoint(c.key, worker_id(source), c.bytes);
+          store_s_ += since(start);
+        }
         break;
       }
       case kFatal: {
         const auto f = channel_.receive<Fatal>(source, kFatal);
         if (fatal_.empty()) fatal_ = "rank " + std::to_string(source) + ": " + f.message;
-        if (w.key) store_->release(*w.key, worker_id(source));
-        w.key.reset();
+        for (const auto& h : w.trials) store_->release(h.key, worker_id(source));
+        w.trials.clear();
         w.leaving = true;
         w.waiting = true;
         break;
@@ -437,14 +517,23 @@ class Root {
     }
   }
 
-  // Gives `rank` the next trial, or leaves it waiting when there is none now.
-  void dispatch(int rank) {
+  // Tops `rank` up to kTrialsPerWorker trials, or leaves it waiting when there are none now.
+  void refill(int rank) {
+    auto& w = workers_[static_cast<std::size_t>(rank)];
+    while (w.trials.size() < kTrialsPerWorker) {
+      if (!dispatch(rank)) {
+        w.waiting = true;
+        return;
+      }
+    }
+    w.waiting = false;
+  }
+
+  // Sends `rank` the next trial; false when there is none to claim.
+  bool dispatch(int rank) {
     auto& w = workers_[static_cast<std::size_t>(rank)];
     auto claimed = store_->claim(sweep_->record.id, worker_id(rank), options_.lease_s);
-    if (!claimed) {
-      w.waiting = true;
-      return;
-    }
+    if (!claimed) return false;
     const TrialSpec& trial = *by_key_.at(claimed->key);
     Assignment a;
     a.trial = trial_to_text(trial);
@@ -456,17 +545,18 @@ class Root {
     }
     if (!trial.init_trial.empty() && w.models.insert(trial.init_trial).second)
       a.init_models[trial.init_trial] = sweep_->init_models.at(trial.init_trial);
-    channel_.send(rank, kAssignment, a);
-    w.key = trial.key;
-    w.started = Clock::now();
-    w.waiting = false;
+    channel_.post(rank, kAssignment, a);
+    w.trials.push_back({trial.key, Clock::now()});
+    return true;
   }
 
   void store_report(int rank, const Report& r, double seconds) {
+    const auto start = Clock::now();
     const WorkerId id = worker_id(rank);
     if (r.interrupted) {
       if (!r.checkpoint.empty()) store_->save_checkpoint(r.key, id, r.checkpoint);
       store_->release(r.key, id);
+      store_s_ += since(start);
       return;
     }
     TrialOutcome outcome;
@@ -477,7 +567,15 @@ class Root {
     outcome.model = r.model;
     store_->finish(r.key, id, outcome, r.seconds > 0 ? r.seconds : seconds);
     ++finished_;
+    count_rank(rank);
+    store_s_ += since(start);
     log_trial(*by_key_.at(r.key), outcome, r.seconds, rank);
+  }
+
+  void count_rank(int rank) {
+    if (finished_by_rank_.size() < static_cast<std::size_t>(world_.size()))
+      finished_by_rank_.resize(static_cast<std::size_t>(world_.size()));
+    ++finished_by_rank_[static_cast<std::size_t>(rank)];
   }
 
   void log_trial(const TrialSpec& trial, const TrialOutcome& outcome, double seconds, int rank) {
@@ -535,15 +633,17 @@ class Root {
     store_->finish(trial.key, me, outcome, since(start));
     ++finished_;
     ++finished_by_root_;
+    count_rank(0);
     log_trial(trial, outcome, since(start), 0);
   }
 
-  // Stops the workers' running trials and waits (a little) for their checkpoints.
+  // Stops the workers' trials (the running one checkpoints, the next one goes back unstarted)
+  // and waits (a little) for their reports.
   void stop_workers() {
     bool any = false;
     for (int r = 1; r < world_.size(); ++r) {
-      if (workers_[static_cast<std::size_t>(r)].key) {
-        channel_.send(r, kStop, Empty{});
+      if (!workers_[static_cast<std::size_t>(r)].trials.empty()) {
+        channel_.post(r, kStop, Empty{});
         any = true;
       }
     }
@@ -551,10 +651,11 @@ class Root {
     const auto deadline = Clock::now() + std::chrono::seconds(10);
     while (any_busy() && Clock::now() < deadline) {
       while (auto st = channel_.poll()) handle(st->source(), st->tag());
+      channel_.flush();
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
-    // A worker that did not answer keeps its trial `running` under this process: the next run
-    // takes it over from its last checkpoint.
+    // A worker that did not answer keeps its trials `running` under this process: the next run
+    // takes them over (from the last checkpoint).
   }
 
   // Every worker waits for one final Assignment; after it, it finalizes MPI.
@@ -567,15 +668,16 @@ class Root {
       // A worker may still be sending; what it sends now is dropped (its trial stays pending or
       // running and is resumed by the next run).
       while (auto st = channel_.poll(r)) {
-        if (st->tag() == kReport && w.key) {
+        if (st->tag() == kReport && !w.trials.empty()) {
           handle(r, st->tag());
         } else {
           channel_.receive<Empty>(r, st->tag());
         }
       }
-      channel_.send(r, kAssignment, end);
+      channel_.post(r, kAssignment, end);
       w.ended = true;
     }
+    channel_.drain(std::chrono::seconds(10));
   }
 
   void report_progress(bool force) {
@@ -607,7 +709,9 @@ class Root {
   bool cancelled_ = false;
   std::string fatal_;
   std::int64_t finished_ = 0, finished_by_root_ = 0;
+  std::vector<std::int64_t> finished_by_rank_;
   double wait_s_ = 0.0, max_wait_s_ = 0.0;
+  double store_s_ = 0.0, idle_s_ = 0.0;
 };
 
 }  // namespace
@@ -636,39 +740,86 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
   const Setup setup = channel.receive<Setup>(0, kSetup);
   if (!setup.refusal.empty()) return;  // rank 0 reports why
 
-  bool stopped = false;
+  bool signalled = false;
   auto stop_requested = [&] {
-    if (!stopped && stop && stop()) stopped = true;
-    return stopped;
+    if (!signalled && stop && stop()) signalled = true;
+    return signalled;
+  };
+  bool ended = false;    // the end of the job arrived
+  bool stopped = false;  // rank 0 sent Stop: every trial goes back
+  std::map<std::string, an::SequenceSet> data;
+  std::map<std::string, an::ModelFile> init_models;
+  std::deque<Assignment> queue;  // received, not started yet
+  // Takes in whatever rank 0 has sent: trials queue up (their missions' data kept), a Stop is
+  // remembered, and the posted reports move on. Never blocks.
+  auto take_in = [&] {
+    while (!ended) {
+      const auto st = channel.poll(0);
+      if (!st) break;
+      if (st->tag() == kAssignment) {
+        Assignment a = channel.receive<Assignment>(0, kAssignment);
+        if (a.end) {
+          ended = true;
+          break;
+        }
+        for (auto& [mission, set] : a.data) data[mission] = std::move(set);
+        a.data.clear();
+        for (const auto& [key, bytes] : a.init_models) {
+          init_models[key] =
+              an::model_file_from_bytes(bytes, "model of trial " + key.substr(0, 12));
+        }
+        a.init_models.clear();
+        queue.push_back(std::move(a));
+      } else if (st->tag() == kStop) {
+        channel.receive<Empty>(0, kStop);
+        stopped = true;
+      } else {
+        channel.receive<Empty>(0, st->tag());
+      }
+    }
+    channel.flush();
   };
   try {
     const std::filesystem::path path(setup.spec_path);
     const SweepSpec spec = parse_sweep_spec(setup.spec_text, setup.spec_path,
                                             path.has_parent_path() ? path.parent_path() : ".");
-    std::map<std::string, an::SequenceSet> data;
-    std::map<std::string, an::ModelFile> init_models;
     BaselineCache baselines;
-    Report report;  // the first one says "ready"
-    double waited_s = 0.0;
-    for (;;) {
+    double waited_s = 0.0;  // since the last report: how long this rank had no trial
+    auto report_back = [&](Report report) {
       report.leaving = stop_requested();
       report.waited_s = waited_s;
-      channel.send(0, kReport, report);
-      const auto asked = Clock::now();
-      // Between trials a Stop may still arrive for the trial just reported: skip it.
-      mpi::status st;
-      for (;;) {
-        st = channel.wait(0, mpi::any_tag);
-        if (st.tag() == kAssignment) break;
-        channel.receive<Empty>(0, st.tag());
+      waited_s = 0.0;
+      channel.post(0, kReport, report);
+    };
+    report_back(Report{});  // ready: rank 0 sends the first trials
+    for (;;) {
+      take_in();
+      if (ended) break;
+      if (stopped || stop_requested()) {
+        // The trials not started go back to pending untouched.
+        for (const auto& a : queue) {
+          Report r;
+          r.key = trial_from_text(a.trial).key;
+          r.interrupted = true;
+          report_back(std::move(r));
+        }
+        queue.clear();
       }
-      Assignment a = channel.receive<Assignment>(0, kAssignment);
-      if (a.end) return;
-      waited_s = since(asked);
-      for (auto& [mission, set] : a.data) data[mission] = std::move(set);
-      for (const auto& [key, bytes] : a.init_models) {
-        init_models[key] = an::model_file_from_bytes(bytes, "model of trial " + key.substr(0, 12));
+      if (queue.empty()) {
+        // Nothing to train: wait for a trial or the end of the job without spinning.
+        const auto asked = Clock::now();
+        auto pause = std::chrono::microseconds(20);
+        while (queue.empty() && !ended) {
+          take_in();
+          if (!queue.empty() || ended) break;
+          std::this_thread::sleep_for(pause);
+          pause = std::min(pause * 2, std::chrono::microseconds(2000));
+        }
+        if (!stopped && !stop_requested()) waited_s += since(asked);
+        continue;
       }
+      const Assignment a = std::move(queue.front());
+      queue.pop_front();
       const TrialSpec trial = trial_from_text(a.trial);
       const an::ModelFile* init =
           trial.init_trial.empty() ? nullptr : &init_models.at(trial.init_trial);
@@ -684,15 +835,11 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
       const auto start = Clock::now();
       auto last_checkpoint = start;
       std::string last_state;
-      bool told_to_stop = false;
       TrialCallbacks callbacks;
       callbacks.on_epoch = [&](const an::EpochReport&,
                                const std::function<an::ModelFile()>& checkpoint) {
-        if (channel.poll(0, kStop)) {
-          channel.receive<Empty>(0, kStop);
-          told_to_stop = true;
-        }
-        const bool halt = told_to_stop || stop_requested();
+        take_in();  // the next trial, a Stop; the last report moves on
+        const bool halt = stopped || stop_requested() || ended;
         const auto now = Clock::now();
         if (halt || std::chrono::duration<double>(now - last_checkpoint).count() >
                         setup.checkpoint_every_s) {
@@ -702,7 +849,7 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
             if (halt) {
               last_state = an::model_file_bytes(ck);  // travels with the Report
             } else {
-              channel.send(0, kCheckpoint, CheckpointMessage{trial.key, an::model_file_bytes(ck)});
+              channel.post(0, kCheckpoint, CheckpointMessage{trial.key, an::model_file_bytes(ck)});
             }
           }
         }
@@ -710,7 +857,7 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
       };
       const TrialOutcome outcome = run_trial(trial, spec, data, setup.hashes, callbacks,
                                              resume ? &*resume : nullptr, &baselines, init);
-      report = Report{};
+      Report report;
       report.key = trial.key;
       report.done = outcome.done;
       report.interrupted = outcome.interrupted;
@@ -720,19 +867,19 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
       report.model = outcome.model;
       report.checkpoint = std::move(last_state);
       report.seconds = since(start);
+      if (ended) break;  // rank 0 has stopped listening
+      report_back(std::move(report));
     }
   } catch (const std::exception& e) {
-    channel.send(0, kFatal, Fatal{e.what()});
+    channel.post(0, kFatal, Fatal{e.what()});
     // Wait for the end of the job so that every rank finalizes together.
-    for (;;) {
-      const mpi::status st = channel.wait(0, mpi::any_tag);
-      if (st.tag() == kAssignment) {
-        if (channel.receive<Assignment>(0, kAssignment).end) return;
-      } else {
-        channel.receive<Empty>(0, st.tag());
-      }
+    while (!ended) {
+      take_in();
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
   }
+  // Rank 0 has taken every report before it ends the job (what it has not is dropped).
+  channel.drain(std::chrono::seconds(2));
 }
 
 }  // namespace anemone::sweeps

@@ -1,5 +1,7 @@
 #include "anemone/sweeps/trial.hpp"
 
+#include <time.h>
+
 #include <chrono>
 #include <cmath>
 
@@ -11,6 +13,35 @@ namespace anemone::sweeps {
 namespace {
 
 namespace an = anemone::analysis;
+
+// This thread's CPU time (seconds): beside the wall times of a trial's phases it tells a slower
+// computation from a trainer that was not on a core (a busy machine, a rank bound to a busy core).
+double thread_cpu_s() {
+  timespec t{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+// Wall seconds of a trial's consecutive phases, by name (result["phases"]).
+class PhaseClock {
+ public:
+  PhaseClock() : cpu_start_(thread_cpu_s()) {}
+  void lap(const char* phase) {
+    const auto now = std::chrono::steady_clock::now();
+    phases_[phase] = std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+  }
+  nlohmann::json json() const {
+    nlohmann::json j = phases_;
+    j["cpu_s"] = thread_cpu_s() - cpu_start_;
+    return j;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+  double cpu_start_;
+  std::map<std::string, double> phases_;
+};
 
 std::string shell_quote(const std::string& text) {
   bool plain = !text.empty();
@@ -142,6 +173,7 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
   TrialOutcome out;
   try {
     const auto start = std::chrono::steady_clock::now();
+    PhaseClock phases;
     // train: exactly what `anemone train` does with trial.train_command.
     an::TrainJob job = an::make_train_job(trial.given);
     job.exclude = trial.fold.train_exclude;
@@ -150,8 +182,10 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
     for (const auto& m : trial.fold.train_missions) hashes.push_back(dataset_hashes.at(m));
     const an::SequenceSet train_data =
         an::exclude_time(gather(data, trial.fold.train_missions), job.exclude);
+    phases.lap("data_s");
     std::string fitted;
     if (baselines && !resume) fitted = baselines->get(trial.fold, train_data);
+    phases.lap("baselines_s");
     an::ModelFile model =
         resume ? an::resume_model(*resume, hashes, job.exclude, job.options.epochs, 1)
                : an::new_model(job, train_data, trial.fold.train_missions, hashes,
@@ -161,6 +195,7 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
         throw Error("trial " + trial.key.substr(0, 12) + ": the model to start from is missing");
       an::warm_start(model, *init);  // as `train --warm-start` does
     }
+    phases.lap("model_s");
     an::TrainCallbacks train_callbacks;
     if (callbacks.on_epoch) {
       train_callbacks.on_epoch = [&](const an::EpochReport& r, const an::TrainerState& state) {
@@ -173,6 +208,7 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
       };
     }
     const an::TrainSummary summary = an::fit_model(model, train_data, train_callbacks);
+    phases.lap("fit_s");  // the linear start, the epochs (train_seconds) and their callbacks
     if (summary.status == an::TrainStatus::Interrupted) {
       out.interrupted = true;
       return out;
@@ -229,7 +265,10 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
     }
     out.result["metrics"] = metrics;
     out.result["baselines"] = baseline_metrics;
+    phases.lap("eval_s");
     out.model = an::model_file_bytes(model);
+    phases.lap("model_file_s");
+    out.result["phases"] = phases.json();
     out.done = true;
   } catch (const std::exception& e) {
     out.done = false;

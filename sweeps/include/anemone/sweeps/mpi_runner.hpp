@@ -11,8 +11,11 @@
 // network once per rank, not once per trial), and each trial with its checkpoint; they send back
 // the outcome (result, learning curve, model file), and the trainer state every
 // `checkpoint_every_s`. Rank 0 trains too whenever no worker is waiting for work: between its
-// own epochs (the trainer's epoch callback) it serves the workers' messages, so a worker waits at
-// most one of rank 0's epochs for its next trial (bench/RESULTS.md measures what that costs).
+// own epochs (the trainer's epoch callback) it serves the workers' messages. A worker holds two
+// trials at a time (the one it trains and the next, both `running` in the store), so it starts
+// the next one the moment it finishes one instead of waiting for rank 0's next epoch; every
+// message after the start is posted (MPI_Isend), so no rank waits for another to take it
+// (bench/RESULTS.md measures what is left of the cost).
 //
 // Leases: every trial is claimed under rank 0's process (host:pid of rank 0, `thread` = the rank
 // that trains it); rank 0 renews the heartbeats of all of them. The results do not depend on the
@@ -32,6 +35,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <vector>
 
 #include "anemone/schema/database.hpp"
 #include "anemone/sweeps/runner.hpp"
@@ -72,12 +76,18 @@ struct MpiRunSummary {
   int ranks = 0;
   std::int64_t finished = 0;  // trials this job finished (done or failed)
   std::int64_t finished_by_root = 0;
+  std::vector<std::int64_t> finished_by_rank;  // [rank]: trials each rank finished
   MpiTraffic traffic;
-  // The workers' time between asking for a trial and receiving it (summed over trials, and the
-  // longest): the cost of rank 0 answering between its own epochs. Includes the transfer of the
-  // data a rank receives with its first trial; excludes the final wait for the end of the job.
+  // The workers' time with no trial to train (summed, and the longest stretch): what rank 0
+  // answering between its own epochs costs them. Includes the wait for the first trials and
+  // their data; excludes the final wait for the end of the job.
   double worker_wait_s = 0.0;
   double max_worker_wait_s = 0.0;
+  // Rank 0's time (seconds) writing the workers' results and checkpoints into the store,
+  // receiving and unpacking their messages, and idle (nothing of its own to train).
+  double root_store_s = 0.0;
+  double root_receive_s = 0.0;
+  double root_idle_s = 0.0;
 };
 
 // Rank 0. Checks every rank's kernel build first, then `prepare`s the sweep on the database at
