@@ -242,6 +242,77 @@ TEST_CASE("a killed MPI rank ends the job and the rerun resumes to the uninterru
   CHECK(metrics_by_key(after) == reference);
 }
 
+TEST_CASE(
+    "SIGTERM to every rank stops the MPI sweep with no trial left running (the queued ones go "
+    "back too), and the rerun finishes it to the uninterrupted results",
+    "[cli][sweep][mpi][slow]") {
+  anemone::test::TempDir dir;
+  const auto spec = dir / "mpi.toml";
+  anemone::test::write_file(spec, mpi_spec(1000));
+  const auto reference_db = dir / "reference.db";
+  auto ref = run_anemone(
+      {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "1", "--json"});
+  INFO(ref.err);
+  REQUIRE(ref.exit_code == 0);
+  const auto reference = metrics_by_key(results(reference_db));
+
+  const auto db = dir / "stopped.db";
+  const auto command = plus(mpirun(3), {anemone::test::anemone_binary().string(), "--db",
+                                        db.string(), "sweep", "run", spec.string(), "--mpi"});
+  const auto err_path = dir / "mpirun.err";
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    std::vector<std::string> storage = command;
+    std::vector<char*> argv;
+    for (auto& a : storage) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::freopen(err_path.c_str(), "w", stderr);
+    std::freopen("/dev/null", "w", stdout);
+    ::execvp(argv[0], argv.data());
+    ::_exit(127);
+  }
+  // Once every rank holds a trial (a worker holds two: the running one and the next), each rank
+  // gets SIGTERM, as srun delivers a job's time limit.
+  const auto deadline = std::chrono::steady_clock::now() + 120s;
+  long long running = 0;
+  while (std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(100ms);
+    auto st = run_anemone({"--db", db.string(), "sweep", "status", "--json"});
+    if (st.exit_code != 0) continue;
+    running = nlohmann::json::parse(st.out)["running"].get<long long>();
+    if (running >= 3) break;
+  }
+  REQUIRE(running >= 3);
+  std::this_thread::sleep_for(300ms);
+  for (int rank = 0; rank < 3; ++rank) {
+    const pid_t p = rank_pid(db.string(), rank);
+    REQUIRE(p > 0);
+    REQUIRE(::kill(p, SIGTERM) == 0);
+  }
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  const std::string err = anemone::test::read_file(err_path);
+  INFO(err);
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) != 0);
+  CHECK(err.find("stopped by signal SIGTERM") != std::string::npos);
+
+  auto st = run_anemone({"--db", db.string(), "sweep", "status", "--json"});
+  REQUIRE(st.exit_code == 0);
+  const auto stopped = nlohmann::json::parse(st.out);
+  CHECK(stopped["running"] == 0);  // nothing held by the ended job
+  CHECK(stopped["pending"].get<int>() > 0);
+
+  auto resumed =
+      run_program(plus(mpirun(2), {anemone::test::anemone_binary().string(), "--db", db.string(),
+                                   "sweep", "run", spec.string(), "--mpi", "--json"}));
+  INFO(resumed.err);
+  REQUIRE(resumed.exit_code == 0);
+  CHECK(nlohmann::json::parse(resumed.out)["done"] == 6);
+  CHECK(metrics_by_key(results(db)) == reference);
+}
+
 TEST_CASE("a rank running another kernel build is refused at start, naming both builds",
           "[cli][sweep][mpi]") {
   anemone::test::TempDir dir;
