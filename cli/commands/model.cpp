@@ -318,7 +318,39 @@ struct EvalArgs {
   std::string predictions;
   double online_lr = an::OnlineOptions{}.eta;
   std::string online_variant = "recursive";
+  bool trainer_loss = false;
 };
+
+// eval --trainer-loss: the batch trainer's own loss of `model` on `data`. The data are normalized
+// by the model's normalization and split as train_batch() splits its training data (the last
+// --val-fraction of the samples as the validation tail, the rest cut into windows); each part is
+// scored by the trainer's loss (warm-up, horizon, initial state) with the trainer's evaluator, so
+// on the model's own training data "validation" is bit for bit the loss its kept epoch was
+// chosen on (the training summary's best_loss), and "train" that of the training windows (the
+// selection figure when there is no validation tail).
+nlohmann::json trainer_loss_json(const an::ModelFile& model, const an::SequenceSet& data) {
+  if (model.trainer != an::TrainerKind::Batch)
+    throw Error("--trainer-loss is the batch trainer's loss; this model was trained online");
+  const an::DynamicNetwork network = model.network();
+  const an::DataSplit split =
+      an::split_data(an::normalized_sequences(data, model.normalization), model.options);
+  std::vector<an::Sequence> windows;
+  for (const auto& w : split.windows) {
+    const an::Sequence& s = split.train[static_cast<std::size_t>(w.sequence)];
+    windows.push_back(
+        {s.inputs.middleRows(w.start, w.length), s.outputs.middleRows(w.start, w.length)});
+  }
+  auto loss = [&](const std::vector<an::Sequence>& parts) -> nlohmann::json {
+    if (parts.empty()) return nullptr;
+    const double v =
+        an::sequence_loss(network, parts, model.options.loss(), 1, model.options.initial_state);
+    return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json();
+  };
+  return {{"validation", loss(split.validation)},
+          {"train", loss(windows)},
+          {"selects_on", split.validation.empty() ? "train" : "validation"},
+          {"val_fraction", model.options.val_fraction}};
+}
 
 void print_eval_text(const an::EvaluationReport& r) {
   std::cout << "horizon "
@@ -368,6 +400,8 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
   // model adapts online on its own, as it would alone. Baselines come from the first model.
   std::vector<an::ModelFile> models = an::load_ensemble(a.models);
   const an::ModelFile& model = models.front();
+  if (a.trainer_loss && models.size() > 1)
+    throw Error("--trainer-loss measures one model, not an ensemble");
   warn_training_missions(ctx, model, a.missions);
   auto db = ctx.open_existing_db();
   logger::MissionStore store(db);
@@ -394,6 +428,8 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
   const std::vector<an::Matrix> predicted = an::ensemble_mean(std::move(outputs));
   const an::EvaluationReport report =
       an::evaluate_output(model, data, predicted, horizon_s, a.warmup);
+  const nlohmann::json trainer_loss =
+      a.trainer_loss ? trainer_loss_json(model, data) : nlohmann::json();
 
   if (!a.predictions.empty()) {
     an::ProtocolOptions protocol;
@@ -416,6 +452,7 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
     j["models"] = a.models;
     j["missions"] = a.missions;
     j["mode"] = a.mode;
+    if (a.trainer_loss) j["trainer_loss"] = trainer_loss;
     if (!members.empty()) {
       nlohmann::json list = nlohmann::json::array();
       for (const auto& m : members)
@@ -429,6 +466,18 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
                 << a.models.front() << ")\n";
     }
     print_eval_text(report);
+    if (a.trainer_loss) {
+      auto text = [](const nlohmann::json& v) {
+        return v.is_number() ? fixed(v.get<double>(), 6) : std::string("-");
+      };
+      std::cout << "trainer loss (normalized MSE as the batch trainer scores it, val-fraction "
+                << format_double(model.options.val_fraction) << "): validation tail "
+                << text(trainer_loss["validation"]) << ", training windows "
+                << text(trainer_loss["train"]) << "; the kept epoch is chosen on the "
+                << (trainer_loss["selects_on"] == "validation" ? "validation tail"
+                                                               : "training windows")
+                << '\n';
+    }
     if (!members.empty()) {
       for (std::size_t o = 0; o < report.outputs.size(); ++o) {
         double lo = INFINITY, hi = -INFINITY;
@@ -781,6 +830,10 @@ void register_model_commands(CLI::App& app, Context& ctx) {
                    "Seconds at the start of each segment excluded from every metric (default: 5 "
                    "grid samples)");
   eval->add_flag("--json", e.json, "Print one JSON document");
+  eval->add_flag("--trainer-loss", e.trainer_loss,
+                 "Also the batch trainer's loss on this data, split as the trainer splits its "
+                 "training data: the validation tail (what the kept epoch is chosen on) and the "
+                 "training windows, in the model's normalization");
   eval->add_option("--export-predictions", e.predictions,
                    "CSV: segment,time_s,warmup,<channel>,<channel>_model per sample");
   eval->callback([&ctx] { run_eval(ctx, e); });

@@ -1,7 +1,7 @@
 // sweep merge and retrain through the real binary and real databases: merging brings in what is
 // missing, twice changes nothing, and refuses other kernel builds and other data; retrain makes a
-// sweep linked to its parent whose model starts from the parent's and ends no worse on the new
-// mission.
+// sweep linked to its parent whose models start from the parent's and end no worse than them on
+// the new mission's training data, by the validation-tail loss the trainer keeps its epoch on.
 #include <catch2/catch.hpp>
 #include <cstdlib>
 #include <map>
@@ -170,7 +170,7 @@ TEST_CASE("sweep merge refuses trials of other data and of another kernel build,
 
 TEST_CASE(
     "retrain makes a sweep linked to its parent whose trials start from the parent's models of "
-    "the same configuration and seed",
+    "the same configuration and seed and end no worse on the new mission's validation tail",
     "[cli][sweep][retrain]") {
   anemone::test::TempDir dir;
   anemone::test::write_file(dir / "p.toml", spec_text("seeds = [1, 2]\n", 200));
@@ -199,6 +199,7 @@ TEST_CASE(
   const auto p = results(db, parent_id);
   CHECK(child["ranking"][0]["configuration"] == p["ranking"][0]["configuration"]);
 
+  int improved = 0;  // trials whose kept epoch beat the parent's model
   for (const auto& t : child["trials"]) {
     REQUIRE(t["state"] == "done");
     const std::string cmd = t["train_command"];
@@ -219,15 +220,41 @@ TEST_CASE(
       if (pt["key"] == init_key) found = pt["seed"] == t["seed"];
     }
     CHECK(found);
-    // Both models evaluate on the new mission (what "no worse" means is tested on the
-    // trainer's own loss in tests/sweeps/retrain_test.cpp: with the linear-start defaults the
-    // best-by-validation model can score worse than its parent on the whole mission at 5 s).
-    for (const auto& model : {parent_model, child_model}) {
+    // At least as good on the new mission's training data, by the figure the trainer keeps its
+    // epoch on: the validation tail of the training data (the last val-fraction, here field's
+    // end), scored with the trainer's loss in the parent's normalization (which the warm start
+    // takes). The start is epoch 0 of the retraining, so the kept model's loss there is never
+    // above the parent's; equal exactly when no epoch beat the start (best_epoch 0).
+    auto trainer_loss = [&](const std::filesystem::path& model) {
       const auto e = run_json({"--db", db.string(), "eval", "--model", model.string(), "--mission",
-                               "field", "--horizon", "5", "--json"});
+                               "field", "--trainer-loss", "--json"});
       CHECK(e["outputs"]["depth"]["nrmse"].is_number());
+      REQUIRE(e["trainer_loss"]["selects_on"] == "validation");
+      REQUIRE(e["trainer_loss"]["validation"].is_number());
+      return e["trainer_loss"]["validation"].get<double>();
+    };
+    const double parent_loss = trainer_loss(parent_model);
+    const double child_loss = trainer_loss(child_model);
+    const auto shown =
+        run_json({"--db", db.string(), "model", "show", child_model.string(), "--json"});
+    const int best_epoch = shown["training"]["best_epoch"];
+    INFO("seed " << t["seed"] << ": parent " << parent_loss << ", retrained " << child_loss
+                 << ", best epoch " << best_epoch);
+    // eval's figure is the trainer's own (the same data, split and evaluator): bit for bit the
+    // loss the retraining selected its epoch on.
+    CHECK(child_loss == shown["training"]["best_loss"].get<double>());
+    CHECK(child_loss <= parent_loss);
+    if (best_epoch == 0) {
+      CHECK(child_loss == parent_loss);
+    } else {
+      CHECK(child_loss < parent_loss);
+      ++improved;
     }
+    // (Not claimed: the whole new mission at the sweep's 5 s horizon, where with the
+    // linear-start defaults the best-by-validation model can score worse than its parent.)
   }
+  // The retraining did something: on this data some seed's kept epoch beat its start.
+  CHECK(improved > 0);
   auto missing = run_anemone({"--db", db.string(), "retrain", "nonexistent", "--mission", "field"});
   CHECK(missing.exit_code == 1);
   CHECK(missing.err.find("no sweep 'nonexistent'") != std::string::npos);

@@ -1,6 +1,8 @@
 // Retraining: a warm-started model starts from its parent's parameters (it computes exactly the
 // parent's function before its first step) and training on the new mission does not end worse
-// than the parent there; a retrain spec keeps the parent's settings and names its configurations.
+// than the parent on the figure the trainer keeps its epoch on (the validation tail of the new
+// training data): the start is epoch 0; a retrain spec keeps the parent's settings and names its
+// configurations.
 #include <catch2/catch.hpp>
 
 #include "anemone/analysis/pipeline.hpp"
@@ -26,7 +28,7 @@ an::SequenceSet mission(const std::string& name, std::uint64_t seed) {
   return set;
 }
 
-an::TrainJob job() {
+an::TrainJob job(const std::string& lr = "0.005") {
   return an::make_train_job({{"inputs", "u1,u2,u3"},
                              {"outputs", "y1,y2"},
                              {"rate", "10"},
@@ -34,13 +36,24 @@ an::TrainJob job() {
                              {"epochs", "40"},
                              {"window", "100"},
                              {"train-warmup", "10"},
-                             {"patience", "0"}});
+                             {"patience", "0"},
+                             {"lr", lr}});
 }
 
 // The trainer's loss of `model` on `data` (normalized by the model's own normalization).
 double loss(const an::ModelFile& model, const an::SequenceSet& data) {
   return an::sequence_loss(model.network(), an::normalized_sequences(data, model.normalization),
                            model.options.loss(), 1);
+}
+
+// The figure the trainer keeps its epoch on: the trainer's loss of `model` on the validation tail
+// of `data` as train_batch() splits it, in the model's normalization.
+double validation_loss(const an::ModelFile& model, const an::SequenceSet& data) {
+  const an::DataSplit split =
+      an::split_data(an::normalized_sequences(data, model.normalization), model.options);
+  REQUIRE(!split.validation.empty());
+  return an::sequence_loss(model.network(), split.validation, model.options.loss(), 1,
+                           model.options.initial_state);
 }
 
 }  // namespace
@@ -64,10 +77,21 @@ TEST_CASE(
   for (std::size_t s = 0; s < before_child.size(); ++s) CHECK(before_child[s] == before_parent[s]);
 
   const double start = loss(parent, new_data);
+  const double start_val = validation_loss(parent, new_data);
   const an::TrainSummary summary = an::fit_model(child, new_data);
   CHECK(summary.epochs_run == 40);
   const double end = loss(child, new_data);
-  INFO("parent " << start << ", retrained " << end);
+  const double end_val = validation_loss(child, new_data);
+  INFO("parent " << start << " (validation tail " << start_val << "), retrained " << end << " ("
+                 << end_val << "), best epoch " << summary.best_epoch);
+  // The promise: on the validation tail the kept model is the best of the start and every epoch,
+  // and this figure is the one the summary reports.
+  CHECK(end_val == summary.best_loss);
+  CHECK(end_val <= start_val);
+  // On this data the epochs improve on the start, and the whole new mission's loss falls too
+  // (an outcome here, not a promise: the training windows do not select the epoch).
+  CHECK(summary.best_epoch > 0);
+  CHECK(end_val < start_val);
   CHECK(end <= start);
   // A fresh model of the same data and seed ends elsewhere: the start mattered.
   an::ModelFile fresh = an::new_model(job(), new_data, {"new"}, {"h-new"});
@@ -75,6 +99,24 @@ TEST_CASE(
   CHECK(fresh.parameters != child.parameters);
   // Provenance stays the new training's.
   CHECK(child.info["missions"] == nlohmann::json::array({"new"}));
+}
+
+TEST_CASE("a retraining whose every epoch is worse than the start keeps the parent's model",
+          "[sweeps][retrain]") {
+  const an::SequenceSet old_data = mission("old", 7);
+  const an::SequenceSet new_data = mission("new", 11);
+  an::ModelFile parent = an::new_model(job(), old_data, {"old"}, {"h-old"});
+  an::fit_model(parent, old_data);
+  // A step size far too large: every Adam step throws the parameters away from the start.
+  an::ModelFile child = an::new_model(job("1"), new_data, {"new"}, {"h-new"});
+  an::warm_start(child, parent);
+  const double start_val = validation_loss(parent, new_data);
+  const an::TrainSummary summary = an::fit_model(child, new_data);
+  INFO(summary.message << "; curve " << nlohmann::json(summary.curve.val).dump());
+  CHECK(summary.best_epoch == 0);
+  CHECK(child.parameters == parent.parameters);
+  CHECK(validation_loss(child, new_data) == start_val);
+  CHECK(summary.best_loss == start_val);
 }
 
 TEST_CASE("warm start refuses a model of another architecture, naming both", "[sweeps][retrain]") {
