@@ -398,6 +398,7 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
   sw::TrialStore store(db);
   const sw::SweepRecord sweep = store.get_sweep(id);
   const sw::TrialCounts c = store.counts(sweep.id);
+  const std::int64_t abandoned = c.running > 0 ? store.abandoned(sweep.id) : 0;
   // The rate over the last hour of finished trials (or since the first one, when sooner).
   const std::int64_t recent = store.finished_since(sweep.id, 3600.0);
   double seconds_sum = 0;
@@ -417,6 +418,7 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
     j["name"] = sweep.name;
     j["state"] = sweep.state;
     j["total"] = c.total();
+    j["abandoned"] = abandoned;
     j["trials_per_hour"] = per_hour;
     j["eta_s"] = std::isfinite(eta) ? nlohmann::json(eta) : nlohmann::json();
     j["mean_trial_s"] = finished > 0 ? nlohmann::json(seconds_sum / finished) : nlohmann::json();
@@ -425,8 +427,12 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
   }
   std::cout << "sweep " << sweep.name << " (" << sweep.id << "), " << sweep.state << ": " << c.done
             << " done, " << c.failed << " failed, " << c.running << " running, " << c.pending
-            << " pending of " << c.total() << "\n"
-            << format_fixed(per_hour, 0) << " trials finished in the last hour, ETA "
+            << " pending of " << c.total() << "\n";
+  if (abandoned > 0) {
+    std::cout << abandoned << " running trial(s) held by a process that is gone (a killed run or "
+              << "MPI job): the next sweep run takes them over from their checkpoints\n";
+  }
+  std::cout << format_fixed(per_hour, 0) << " trials finished in the last hour, ETA "
             << duration_text(eta) << '\n';
 }
 

@@ -5,6 +5,7 @@
 
 #include <cerrno>
 #include <chrono>
+#include <fstream>
 
 #include "anemone/schema/clock.hpp"
 #include "anemone/schema/error.hpp"
@@ -32,9 +33,21 @@ nlohmann::json json_column(const schema::Statement& s, int column) {
   return nlohmann::json::parse(s.column_text(column));
 }
 
-// A process on this host that is gone: kill(pid, 0) says no such process.
+// A process on this host that is gone: kill(pid, 0) says no such process, or the process is a
+// zombie (dead, not yet reaped: its parent has not waited for it). A killed MPI job leaves rank 0
+// (whose PID holds every lease) a zombie for a while: mpirun exits without reaping it, and the
+// orphan waits for init (1.5 s on this machine's init).
 bool process_gone(std::int64_t pid) {
-  return pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
+  if (pid <= 0) return false;
+  if (::kill(static_cast<pid_t>(pid), 0) != 0) return errno == ESRCH;
+  // /proc/PID/stat: "PID (COMM) STATE ...", COMM may hold spaces and parentheses.
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string text;
+  std::getline(stat, text);
+  const auto close = text.rfind(')');
+  if (close == std::string::npos || close + 2 >= text.size()) return false;
+  const char state = text[close + 2];
+  return state == 'Z' || state == 'X';
 }
 
 constexpr const char* kSweepColumns =
@@ -217,6 +230,17 @@ TrialCounts TrialStore::counts(const std::string& sweep_id) {
     if (state == "failed") c.failed = n;
   }
   return c;
+}
+
+std::int64_t TrialStore::abandoned(const std::string& sweep_id) {
+  auto s = db_.prepare(
+      "SELECT coalesce(t.host, ''), coalesce(t.pid, 0) FROM sweep_trials st JOIN trials t ON "
+      "t.key = st.trial_key WHERE st.sweep_id = ? AND t.state = 'running'");
+  s.bind(1, sweep_id);
+  const std::string host = WorkerId::self(0).host;
+  std::int64_t n = 0;
+  while (s.step()) n += s.column_text(0) == host && process_gone(s.column_int(1));
+  return n;
 }
 
 std::int64_t TrialStore::finished_since(const std::string& sweep_id, double seconds) {

@@ -1,7 +1,8 @@
 // Sweeps under Open MPI through the real binary and real mpirun processes on loopback TCP: the
 // same trial metrics as one worker thread (failed trials included), one JSON document on stdout,
-// a rank of another kernel build refused, and a killed rank ending the job with the rerun
-// resuming from the database.
+// a rank of another kernel build refused, a killed rank ending the job with the rerun resuming
+// from the database, and the soak loop of random ranks SIGKILLed at random moments.
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -13,9 +14,12 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <random>
+#include <set>
 #include <sstream>
 #include <thread>
 
+#include "anemone/schema/database.hpp"
 #include "support.hpp"
 
 using anemone::test::run_anemone;
@@ -86,12 +90,15 @@ nlohmann::json results(const std::filesystem::path& db) {
   return nlohmann::json::parse(r.out);
 }
 
+// A trial's metrics when done, its reason otherwise.
+nlohmann::json outcome(const nlohmann::json& trial) {
+  return trial["state"] == "done" ? trial["metrics"] : nlohmann::json(trial.value("reason", ""));
+}
+
 // key -> metrics of every done trial; failed trials map to their reason.
 std::map<std::string, nlohmann::json> metrics_by_key(const nlohmann::json& results) {
   std::map<std::string, nlohmann::json> out;
-  for (const auto& t : results["trials"]) {
-    out[t["key"]] = t["state"] == "done" ? t["metrics"] : nlohmann::json(t.value("reason", ""));
-  }
+  for (const auto& t : results["trials"]) out[t["key"]] = outcome(t);
   return out;
 }
 
@@ -113,6 +120,56 @@ pid_t rank_pid(const std::string& marker, int rank) {
     }
   }
   return 0;
+}
+
+// Every rank's PID of the job whose command line mentions `marker` (rank -> PID).
+std::map<int, pid_t> rank_pids(const std::string& marker, int ranks) {
+  std::map<int, pid_t> out;
+  for (int r = 0; r < ranks; ++r) {
+    if (const pid_t pid = rank_pid(marker, r)) out[r] = pid;
+  }
+  return out;
+}
+
+// Starts `argv` (looked up on PATH) in its own process group with stdout to /dev/null and stderr
+// to `err`; returns its PID.
+pid_t spawn(const std::vector<std::string>& argv, const std::filesystem::path& err) {
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    ::setpgid(0, 0);
+    std::vector<std::string> storage = argv;
+    std::vector<char*> args;
+    for (auto& a : storage) args.push_back(a.data());
+    args.push_back(nullptr);
+    // dup2, not freopen: freopen would flush the parent's unwritten stdout buffer a second time.
+    const int err_fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int null_fd = ::open("/dev/null", O_WRONLY);
+    if (err_fd < 0 || null_fd < 0 || ::dup2(err_fd, 2) < 0 || ::dup2(null_fd, 1) < 0) ::_exit(126);
+    ::execvp(args[0], args.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+// "137" or "1 or 137": the exit codes seen.
+std::string codes_text(const std::set<int>& codes) {
+  std::string out;
+  for (int c : codes) out += (out.empty() ? "" : " or ") + std::to_string(c);
+  return out.empty() ? "-" : out;
+}
+
+// Waits up to `limit` for `pid`; on time out kills its process group and returns false.
+bool wait_for(pid_t pid, int& status, std::chrono::seconds limit) {
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < deadline) {
+    const pid_t r = ::waitpid(pid, &status, WNOHANG);
+    if (r == pid) return true;
+    std::this_thread::sleep_for(20ms);
+  }
+  ::kill(-pid, SIGKILL);
+  ::waitpid(pid, &status, 0);
+  return false;
 }
 
 }  // namespace
@@ -190,18 +247,7 @@ TEST_CASE("a killed MPI rank ends the job and the rerun resumes to the uninterru
       plus(mpirun(3), {anemone::test::anemone_binary().string(), "--db", db.string(), "--quiet",
                        "sweep", "run", spec.string(), "--mpi", "--checkpoint-every", "0.2"});
   const auto err_path = dir / "mpirun.err";
-  const pid_t pid = ::fork();
-  REQUIRE(pid >= 0);
-  if (pid == 0) {
-    std::vector<std::string> storage = command;
-    std::vector<char*> argv;
-    for (auto& a : storage) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    std::freopen(err_path.c_str(), "w", stderr);
-    std::freopen("/dev/null", "w", stdout);
-    ::execvp(argv[0], argv.data());
-    ::_exit(127);
-  }
+  const pid_t pid = spawn(command, err_path);
   // Kill rank 1 once a trial is done and rank 1 is (very likely) inside another one.
   const auto deadline = std::chrono::steady_clock::now() + 120s;
   long long done = 0;
@@ -340,4 +386,132 @@ TEST_CASE("a rank running another kernel build is refused at start, naming both 
   CHECK(r.err.find("generic") != std::string::npos);
   CHECK(r.err.find("avx512") != std::string::npos);
   CHECK(!std::filesystem::exists(db));  // refused before rank 0 opened the database
+}
+
+// The soak loop (docs/RELIABILITY.md, "Sweeps"): a small sweep under `mpirun -n 2` or `-n 3`,
+// a random rank (rank 0 or a worker) SIGKILLed at a random moment, the job rerun after each
+// kill, then run to its end. After each kill: mpirun exited non-zero naming the dead rank and
+// left no rank running, the database is whole, no trial lost or duplicated, every done trial
+// equal to the uninterrupted run's. Every run has --lease 3600, so a trial a killed job held can
+// only be taken over through its dead process (rank 0's PID holds every lease): if that failed,
+// the final run would leave it running and the sweep unfinished. CI runs 3 kills;
+// scripts/soak.sh sets ANEMONE_SOAK_MPI_KILLS.
+TEST_CASE("random SIGKILLs of MPI ranks never lose or duplicate a trial and change no result",
+          "[cli][sweep][mpi][soak][slow]") {
+  const int kills = anemone::test::env_count("ANEMONE_SOAK_MPI_KILLS", 3);
+  const auto seed = static_cast<std::uint32_t>(
+      anemone::test::env_count("ANEMONE_SOAK_SEED", static_cast<int>(std::random_device{}() >> 1)));
+  std::mt19937 rng(seed);
+  INFO("ANEMONE_SOAK_SEED=" << seed);
+  anemone::test::TempDir dir;
+  // 12 trials: 6 train 600 epochs, the 6 with lr 1e300 fail at once (failed trials must not be
+  // lost or run twice either).
+  const auto spec = dir / "soak.toml";
+  anemone::test::write_file(spec, mpi_spec(600));
+  const auto reference_db = dir / "reference.db";
+  auto ref = run_anemone(
+      {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "2", "--json"});
+  INFO(ref.err);
+  REQUIRE(ref.exit_code == 0);
+  const auto reference = metrics_by_key(results(reference_db));
+  REQUIRE(reference.size() == 12);
+
+  auto command = [&](const std::filesystem::path& db, int ranks) {
+    return plus(mpirun(ranks),
+                {anemone::test::anemone_binary().string(), "--db", db.string(), "--quiet", "sweep",
+                 "run", spec.string(), "--mpi", "--checkpoint-every", "0.2", "--lease", "3600"});
+  };
+  int databases = 1;
+  auto db = dir / "killed-1.db";
+  int landed = 0;            // kills of a live rank
+  int rank0 = 0;             // of which rank 0
+  int finished = 0;          // jobs that ended before their kill
+  int stale = 0;             // trials left running by a killed job (taken over by the next run)
+  double teardown = 0;       // the longest time from the kill to mpirun's exit
+  std::set<int> exit_codes;  // mpirun's after a kill
+  for (int k = 0; k < kills; ++k) {
+    const int ranks = std::uniform_int_distribution<int>(2, 3)(rng);
+    const int victim = std::uniform_int_distribution<int>(0, ranks - 1)(rng);
+    const int delay_ms = std::uniform_int_distribution<int>(200, 3000)(rng);
+    INFO("kill " << k << ": rank " << victim << " of " << ranks << " after " << delay_ms
+                 << " ms on " << db.filename());
+    const auto err_path = dir / ("mpirun-" + std::to_string(k) + ".err");
+    const pid_t job = spawn(command(db, ranks), err_path);
+    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
+    // The victim, once it exists (a kill that comes before the rank has started waits for it).
+    pid_t pid = 0;
+    int status = 0;
+    bool ended = false;
+    while (!(pid = rank_pid(db.string(), victim))) {
+      if (::waitpid(job, &status, WNOHANG) == job) {
+        ended = true;
+        break;
+      }
+      std::this_thread::sleep_for(10ms);
+    }
+    const auto killed_at = std::chrono::steady_clock::now();
+    if (!ended) ::kill(pid, SIGKILL);
+    if (!ended) REQUIRE(wait_for(job, status, 60s));  // a dead rank ends the whole job
+    const std::string err = anemone::test::read_file(err_path);
+    INFO(err);
+    REQUIRE(WIFEXITED(status));
+    if (WEXITSTATUS(status) == 0) {
+      ++finished;  // the sweep ended before the kill
+    } else {
+      ++landed;
+      rank0 += victim == 0;
+      exit_codes.insert(WEXITSTATUS(status));
+      teardown = std::max(
+          teardown,
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - killed_at).count());
+      // mpirun says which rank died and how.
+      CHECK(err.find("process rank " + std::to_string(victim)) != std::string::npos);
+      CHECK(err.find("signal 9") != std::string::npos);
+    }
+    // No rank of the job outlives mpirun (a survivor would hold leases and write the database).
+    CHECK(rank_pids(db.string(), 3).empty());
+
+    auto st = run_anemone({"--db", db.string(), "sweep", "status", "--json"});
+    if (st.exit_code != 0) continue;  // killed before the sweep was stored
+    {
+      auto database = anemone::schema::Database::open(db);
+      REQUIRE(database.integrity_problems().empty());
+    }
+    // Every trial the dead job held is seen as abandoned: its lease's process (rank 0) is gone.
+    const auto status_json = nlohmann::json::parse(st.out);
+    CHECK(status_json["abandoned"] == status_json["running"]);
+    stale += status_json["abandoned"].get<int>();
+    const auto partial = results(db);
+    REQUIRE(partial["trials"].size() == 12);
+    std::set<std::string> keys;
+    for (const auto& t : partial["trials"]) {
+      keys.insert(t["key"].get<std::string>());
+      if (t["state"] == "done" || t["state"] == "failed") {
+        CHECK(outcome(t) == reference.at(t["key"]));
+      }
+    }
+    CHECK(keys.size() == 12);
+    if (metrics_by_key(partial) == reference) {  // this database's sweep is complete
+      db = dir / ("killed-" + std::to_string(++databases) + ".db");
+    }
+  }
+  // The last database run to its end (with 2 ranks), and every trial compared.
+  auto resumed = run_program(
+      plus(mpirun(2), {anemone::test::anemone_binary().string(), "--db", db.string(), "sweep",
+                       "run", spec.string(), "--mpi", "--lease", "3600", "--json"}));
+  INFO(resumed.err);
+  REQUIRE(resumed.exit_code == 0);
+  CHECK(nlohmann::json::parse(resumed.out)["done"] == 6);
+  CHECK(nlohmann::json::parse(resumed.out)["failed"] == 6);
+  const auto after = results(db);
+  REQUIRE(after["trials"].size() == 12);
+  CHECK(metrics_by_key(after) == reference);
+  std::printf(
+      "soak mpi: %d SIGKILLs of MPI ranks (%d of a live rank, %d of them rank 0; %d job(s) had "
+      "finished) over %d sweeps, seed %u: %d trials left running by killed jobs taken over at "
+      "once, mpirun exited with %s within %.1f s of each kill, 12 of 12 trials once each, "
+      "results equal to the uninterrupted run\n",
+      kills, landed, rank0, finished, databases, seed, stale, codes_text(exit_codes).c_str(),
+      teardown);
+  std::fflush(stdout);
 }

@@ -260,10 +260,16 @@ TEST_CASE(
   }
   std::this_thread::sleep_for(500ms);  // into the next trial, past a checkpoint
   REQUIRE(::kill(pid, SIGKILL) == 0);
-  int status = 0;
-  REQUIRE(::waitpid(pid, &status, 0) == pid);
-  REQUIRE(WIFSIGNALED(status));
   REQUIRE(done >= 3);
+  // Not reaped yet: the killed sweep stays a zombie until this test waits for it, as a killed
+  // MPI job's rank 0 does until init reaps it. Its PID still exists, but its lease is dead.
+  auto state = [&] {  // /proc/PID/stat: "PID (COMM) STATE ..."
+    const std::string stat = anemone::test::read_file("/proc/" + std::to_string(pid) + "/stat");
+    const auto close = stat.rfind(')');
+    return close == std::string::npos || close + 2 >= stat.size() ? '?' : stat[close + 2];
+  };
+  for (int i = 0; i < 500 && state() != 'Z'; ++i) std::this_thread::sleep_for(10ms);
+  REQUIRE(state() == 'Z');
 
   const auto partial = results(db);
   std::size_t running = 0, finished = 0;
@@ -273,15 +279,25 @@ TEST_CASE(
   }
   CHECK(finished < 12);
   CHECK(running == 1);  // the killed trial, its lease held by a dead process
+  // sweep status says so, and what happens next.
+  auto status_text = run_anemone({"--db", db.string(), "sweep", "status"});
+  CHECK(status_text.out.find("1 running trial(s) held by a process that is gone") !=
+        std::string::npos);
+  CHECK(nlohmann::json::parse(
+            run_anemone({"--db", db.string(), "sweep", "status", "--json"}).out)["abandoned"] == 1);
 
-  auto resumed = run_anemone(
-      {"--db", db.string(), "sweep", "run", small_spec().string(), "--workers", "2", "--json"});
+  // --lease 3600: the killed trial can only be taken over because its process is dead.
+  auto resumed = run_anemone({"--db", db.string(), "sweep", "run", small_spec().string(),
+                              "--workers", "2", "--lease", "3600", "--json"});
   INFO(resumed.err);
   REQUIRE(resumed.exit_code == 0);
   CHECK(nlohmann::json::parse(resumed.out)["done"] == 12);
   const auto after = results(db);
   REQUIRE(after["trials"].size() == 12);  // none lost, none duplicated
   CHECK(metrics_by_key(after) == reference);
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  CHECK(WIFSIGNALED(status));
 }
 
 // The soak loop (docs/RELIABILITY.md, "Sweeps"): a small sweep SIGKILLed at random moments,

@@ -2,10 +2,10 @@
 // The trial store: sweeps and trials in the campaign database (schema/migrations/002_sweeps.sql).
 // A trial row is shared by every sweep that asks for its key, so an edited spec reuses what is
 // done. Trials move pending -> running (a worker's lease, renewed by heartbeats) -> done | failed;
-// a lease whose process is gone (same host, PID no longer alive) or whose heartbeat is older
-// than the lease is taken over. The best-by-validation model is written in the same transaction
-// as the result. Write transactions are short (one statement or two); nothing holds one while a
-// trial trains.
+// a lease whose process is gone (same host, PID no longer alive or a zombie not yet reaped) or
+// whose heartbeat is older than the lease is taken over. The best-by-validation model is written in
+// the same transaction as the result. Write transactions are short (one statement or two); nothing
+// holds one while a trial trains.
 //
 // Threading: a TrialStore uses its Database on the calling thread only; give each worker thread
 // its own connection (SQLite WAL: readers never block the writer).
@@ -102,6 +102,10 @@ class TrialStore {
   void delete_sweep(const std::string& id);
 
   TrialCounts counts(const std::string& sweep_id);
+  // Running trials of the sweep whose lease belongs to a process of this host that is gone (a
+  // killed sweep, a crashed MPI job: rank 0's PID holds its leases): the next claim() takes them
+  // over at once. Leases of other hosts are not counted (their processes cannot be checked).
+  std::int64_t abandoned(const std::string& sweep_id);
   // Trials of the sweep that finished (done or failed) in the last `seconds`, by finished_at.
   std::int64_t finished_since(const std::string& sweep_id, double seconds);
 
