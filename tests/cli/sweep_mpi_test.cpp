@@ -390,12 +390,13 @@ TEST_CASE("a rank running another kernel build is refused at start, naming both 
 
 // The soak loop (docs/RELIABILITY.md, "Sweeps"): a small sweep under `mpirun -n 2` or `-n 3`,
 // a random rank (rank 0 or a worker) SIGKILLed at a random moment, the job rerun after each
-// kill, then run to its end. After each kill: mpirun exited non-zero naming the dead rank and
-// left no rank running, the database is whole, no trial lost or duplicated, every done trial
-// equal to the uninterrupted run's. Every run has --lease 3600, so a trial a killed job held can
-// only be taken over through its dead process (rank 0's PID holds every lease): if that failed,
-// the final run would leave it running and the sweep unfinished. CI runs 3 kills;
-// scripts/soak.sh sets ANEMONE_SOAK_MPI_KILLS.
+// kill, then run to its end. After each kill: mpirun exited non-zero saying the job was aborted
+// (and, unless the kill came while the job started, naming the dead rank) and left no rank
+// running, the database is whole, no trial lost or duplicated, every ended trial equal to the
+// uninterrupted run's, every trial still running counted abandoned by sweep status. Every run has
+// --lease 3600, so a trial a killed job held can only be taken over through its dead process (rank
+// 0's PID holds every lease): if that failed, the final run would leave it running and the sweep
+// unfinished. CI runs 3 kills; scripts/soak.sh sets ANEMONE_SOAK_MPI_KILLS.
 TEST_CASE("random SIGKILLs of MPI ranks never lose or duplicate a trial and change no result",
           "[cli][sweep][mpi][soak][slow]") {
   const int kills = anemone::test::env_count("ANEMONE_SOAK_MPI_KILLS", 3);
@@ -429,6 +430,7 @@ TEST_CASE("random SIGKILLs of MPI ranks never lose or duplicate a trial and chan
   int stale = 0;             // trials left running by a killed job (taken over by the next run)
   double teardown = 0;       // the longest time from the kill to mpirun's exit
   std::set<int> exit_codes;  // mpirun's after a kill
+  int named_reports = 0;     // mpirun's report named the killed rank and signal 9
   for (int k = 0; k < kills; ++k) {
     const int ranks = std::uniform_int_distribution<int>(2, 3)(rng);
     const int victim = std::uniform_int_distribution<int>(0, ranks - 1)(rng);
@@ -464,9 +466,13 @@ TEST_CASE("random SIGKILLs of MPI ranks never lose or duplicate a trial and chan
       teardown = std::max(
           teardown,
           std::chrono::duration<double>(std::chrono::steady_clock::now() - killed_at).count());
-      // mpirun says which rank died and how.
-      CHECK(err.find("process rank " + std::to_string(victim)) != std::string::npos);
-      CHECK(err.find("signal 9") != std::string::npos);
+      // mpirun says the job was aborted, and mostly which rank died and how (a rank killed while
+      // the job starts can leave only the first line: Open MPI's report, not anemone's).
+      const bool named = err.find("mpirun noticed that process rank " + std::to_string(victim)) !=
+                             std::string::npos &&
+                         err.find("signal 9") != std::string::npos;
+      CHECK((named || err.find("the job has been aborted") != std::string::npos));
+      named_reports += named;
     }
     // No rank of the job outlives mpirun (a survivor would hold leases and write the database).
     CHECK(rank_pids(db.string(), 3).empty());
@@ -509,9 +515,10 @@ TEST_CASE("random SIGKILLs of MPI ranks never lose or duplicate a trial and chan
   std::printf(
       "soak mpi: %d SIGKILLs of MPI ranks (%d of a live rank, %d of them rank 0; %d job(s) had "
       "finished) over %d sweeps, seed %u: %d trials left running by killed jobs taken over at "
-      "once, mpirun exited with %s within %.1f s of each kill, 12 of 12 trials once each, "
-      "results equal to the uninterrupted run\n",
+      "once, mpirun exited with %s within %.1f s of each kill (its report named the killed "
+      "rank and signal 9 %d times), 12 of 12 trials once each, results equal to the "
+      "uninterrupted run\n",
       kills, landed, rank0, finished, databases, seed, stale, codes_text(exit_codes).c_str(),
-      teardown);
+      teardown, named_reports);
   std::fflush(stdout);
 }
