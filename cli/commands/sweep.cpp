@@ -265,7 +265,7 @@ void run_run_mpi(const Context& ctx, const RunArgs& a, CLI::App& command) {
                                "does not apply with --mpi: every rank trains one trial "
                                "at a time (mpirun -n N gives N trainers)");
   }
-  logger::StopSignals signals;  // mpirun and srun forward SIGINT / SIGTERM to every rank
+  logger::StopSignals signals;  // mpirun forwards SIGINT / SIGTERM to every rank (docs/sweeps.md)
   sw::MpiSession mpi;           // MPI_Init: the only place anemone initializes MPI
   if (mpi.rank() != 0) {
     sw::run_sweep_mpi_worker(mpi, [&] { return !signals.take().empty(); });

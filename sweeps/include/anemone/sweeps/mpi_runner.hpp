@@ -26,8 +26,9 @@
 // A rank that crashes ends the job (mpirun notices the dead process and kills the others); its
 // trials stay `running` under rank 0's dead process, and running the same command again resumes
 // from the database at once on the same host (after `lease_s` from another host), each trial from
-// its last checkpoint. SIGINT/SIGTERM (mpirun and srun forward them to every rank): running
-// trials checkpoint and go back to pending, as without MPI.
+// its last checkpoint. SIGINT/SIGTERM to every rank (mpirun forwards them; under Slurm
+// `scancel --signal=TERM`, not a signal to srun, which cancels the step): running trials
+// checkpoint and go back to pending, as without MPI.
 //
 // Threading: one thread per rank makes every MPI call (MPI_THREAD_SINGLE is enough).
 
