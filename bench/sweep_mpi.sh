@@ -37,8 +37,9 @@ run() {  # label db command...
   shift 2
   rm -f "$db" "$db-wal" "$db-shm"
   "$anemone" --db "$base" backup --out "$db" >/dev/null 2>&1
-  local load0 start end
+  local load0 start end from
   load0=$(cut -d' ' -f1-3 /proc/loadavg)
+  from=$(date -u +%T)
   start=$(date +%s.%N)
   "$@" >"$out/$label.json"
   end=$(date +%s.%N)
@@ -46,7 +47,7 @@ run() {  # label db command...
                         total(json_extract(result, '$.phases.cpu_s'))
                  FROM trials WHERE state IN ('done', 'failed')" |
     awk -F'|' -v wall="$(echo "$end - $start" | bc)" -v n="$n" -v label="$label" \
-      -v at="$(date -u +%TZ)" -v load0="$load0" -v load1="$(cut -d' ' -f1-3 /proc/loadavg)" '{
+      -v at="$from-$(date -u +%T)" -v load0="$load0" -v load1="$(cut -d' ' -f1-3 /proc/loadavg)" '{
       printf "%-10s %s %3d trials in %6.1f s: %6.0f trials/h; in trials %6.1f s, epochs %6.1f s, CPU %6.1f s of %6.1f s; load %s -> %s\n",
              label, at, $1, wall, $1 / wall * 3600, $2, $3, $4, wall * n, load0, load1
       print wall > "'"$out"'/" label ".wall" }'

@@ -105,9 +105,10 @@ struct Assignment {
   std::string checkpoint;                          // a model file to resume from, or empty
   std::map<std::string, an::SequenceSet> data;     // the trial's missions this rank lacks
   std::map<std::string, std::string> init_models;  // retrain: the model to start from, once
+  std::map<std::string, std::string> baselines;    // fold key -> its fitted baselines, once
   template <class A>
   void serialize(A& ar, unsigned) {
-    ar& end& trial& checkpoint& data& init_models;
+    ar& end& trial& checkpoint& data& init_models& baselines;
   }
 };
 
@@ -121,10 +122,13 @@ struct Report {
   // How long this rank waited for its previous trial after asking for it (what serving from
   // rank 0's epoch callback costs a worker).
   double waited_s = 0.0;
+  // Baselines this rank fitted (fold key -> fit) that rank 0 did not send: every rank fits a
+  // fold's baselines once for all of them, as the threads of one process share their cache.
+  std::map<std::string, std::string> baselines;
   template <class A>
   void serialize(A& ar, unsigned) {
     ar& key& done& interrupted& leaving& reason& result& curve& model& checkpoint& seconds&
-        waited_s;
+        waited_s& baselines;
   }
 };
 
@@ -393,8 +397,9 @@ class Root {
     bool waiting = false;      // holds fewer than kTrialsPerWorker: nothing was left to claim
     bool ended = false;        // told the job is over
     bool leaving = false;
-    std::set<std::string> missions;  // whose data it holds
-    std::set<std::string> models;    // which retrain start models it holds
+    std::set<std::string> missions;   // whose data it holds
+    std::set<std::string> models;     // which retrain start models it holds
+    std::set<std::string> baselines;  // which folds' fitted baselines it holds
 
     bool holds(const std::string& key) const {
       return std::any_of(trials.begin(), trials.end(), [&](const Held& h) { return h.key == key; });
@@ -487,6 +492,10 @@ class Root {
         max_wait_s_ = std::max(max_wait_s_, r.waited_s);
         const auto sent = r.key.empty() ? std::nullopt : w.take(r.key);
         w.leaving = w.leaving || r.leaving;
+        for (const auto& [fold, json] : r.baselines) {
+          baselines_.put(fold, json);
+          w.baselines.insert(fold);
+        }
         // The worker's next trials go out before this one's result is written.
         if (!w.leaving && !stopping()) refill(source);
         if (sent) store_report(source, r, since(*sent));
@@ -545,6 +554,13 @@ class Root {
     }
     if (!trial.init_trial.empty() && w.models.insert(trial.init_trial).second)
       a.init_models[trial.init_trial] = sweep_->init_models.at(trial.init_trial);
+    const std::string fold = BaselineCache::key(trial.fold);
+    if (!w.baselines.contains(fold)) {
+      if (auto fitted = baselines_.find(fold)) {
+        a.baselines[fold] = std::move(*fitted);
+        w.baselines.insert(fold);
+      }
+    }
     channel_.post(rank, kAssignment, a);
     w.trials.push_back({trial.key, Clock::now()});
     return true;
@@ -750,6 +766,8 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
   std::map<std::string, an::SequenceSet> data;
   std::map<std::string, an::ModelFile> init_models;
   std::deque<Assignment> queue;  // received, not started yet
+  BaselineCache baselines;
+  std::set<std::string> shared_baselines;  // folds whose fit rank 0 has (sent or got)
   // Takes in whatever rank 0 has sent: trials queue up (their missions' data kept), a Stop is
   // remembered, and the posted reports move on. Never blocks.
   auto take_in = [&] {
@@ -769,6 +787,11 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
               an::model_file_from_bytes(bytes, "model of trial " + key.substr(0, 12));
         }
         a.init_models.clear();
+        for (const auto& [fold, json] : a.baselines) {
+          baselines.put(fold, json);
+          shared_baselines.insert(fold);
+        }
+        a.baselines.clear();
         queue.push_back(std::move(a));
       } else if (st->tag() == kStop) {
         channel.receive<Empty>(0, kStop);
@@ -783,7 +806,6 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
     const std::filesystem::path path(setup.spec_path);
     const SweepSpec spec = parse_sweep_spec(setup.spec_text, setup.spec_path,
                                             path.has_parent_path() ? path.parent_path() : ".");
-    BaselineCache baselines;
     double waited_s = 0.0;  // since the last report: how long this rank had no trial
     auto report_back = [&](Report report) {
       report.leaving = stop_requested();
@@ -867,6 +889,13 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
       report.model = outcome.model;
       report.checkpoint = std::move(last_state);
       report.seconds = since(start);
+      const std::string fold = BaselineCache::key(trial.fold);
+      if (!shared_baselines.contains(fold)) {
+        if (auto fitted = baselines.find(fold)) {
+          report.baselines[fold] = std::move(*fitted);
+          shared_baselines.insert(fold);
+        }
+      }
       if (ended) break;  // rank 0 has stopped listening
       report_back(std::move(report));
     }

@@ -140,22 +140,47 @@ std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold
   return trials;
 }
 
+std::string BaselineCache::key(const Fold& fold) {
+  return nlohmann::json{{"missions", fold.train_missions},
+                        {"exclude", fold.to_json()["train_exclude"]}}
+      .dump();
+}
+
+std::shared_ptr<BaselineCache::Entry> BaselineCache::entry(const std::string& key) {
+  std::lock_guard lock(mutex_);
+  auto& slot = by_fold_[key];
+  if (!slot) slot = std::make_shared<Entry>();
+  return slot;
+}
+
 std::string BaselineCache::get(const Fold& fold, const an::SequenceSet& train_data) {
-  const std::string key = nlohmann::json{{"missions", fold.train_missions},
-                                         {"exclude", fold.to_json()["train_exclude"]}}
-                              .dump();
-  std::shared_ptr<Entry> entry;
+  const auto e = entry(key(fold));
+  // One fit per fold: a second worker on the same fold waits for the first one's result.
+  std::call_once(e->once, [&] {
+    e->json = an::baselines_to_json(an::fit_baselines(train_data.inputs, train_data.outputs));
+    e->ready = true;
+  });
+  return e->json;
+}
+
+std::optional<std::string> BaselineCache::find(const std::string& key) {
+  std::shared_ptr<Entry> e;
   {
     std::lock_guard lock(mutex_);
-    auto& slot = by_fold_[key];
-    if (!slot) slot = std::make_shared<Entry>();
-    entry = slot;
+    auto it = by_fold_.find(key);
+    if (it == by_fold_.end()) return std::nullopt;
+    e = it->second;
   }
-  // One fit per fold: a second worker on the same fold waits for the first one's result.
-  std::call_once(entry->once, [&] {
-    entry->json = an::baselines_to_json(an::fit_baselines(train_data.inputs, train_data.outputs));
+  if (!e->ready) return std::nullopt;
+  return e->json;
+}
+
+void BaselineCache::put(const std::string& key, const std::string& json) {
+  const auto e = entry(key);
+  std::call_once(e->once, [&] {
+    e->json = json;
+    e->ready = true;
   });
-  return entry->json;
 }
 
 an::SequenceSet gather(const std::map<std::string, an::SequenceSet>& data,

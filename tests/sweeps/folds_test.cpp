@@ -132,3 +132,28 @@ TEST_CASE("the same trial with another seed, fold or configuration has another k
   spec2.fixed["lr"] = "0.0050";
   CHECK(sw::plan_trials(spec2, folds, {{"m", "h"}})[0].key == trials[0].key);
 }
+
+TEST_CASE("a fold's baselines fitted by one process serve another's trials of that fold unrefitted",
+          "[sweeps][baselines]") {
+  const an::SequenceSet data = mission("m", 2, 300);
+  sw::Fold fold;
+  fold.train_missions = {"m"};
+  sw::Fold other = fold;
+  other.train_exclude = {an::parse_time_range("m=0:5")};
+  REQUIRE(sw::BaselineCache::key(fold) != sw::BaselineCache::key(other));
+
+  sw::BaselineCache here;  // the rank that fits first
+  CHECK_FALSE(here.find(sw::BaselineCache::key(fold)).has_value());
+  const std::string fitted = here.get(fold, data);
+  CHECK(fitted == an::baselines_to_json(an::fit_baselines(data.inputs, data.outputs)));
+  REQUIRE(here.find(sw::BaselineCache::key(fold)) == fitted);
+  CHECK_FALSE(here.find(sw::BaselineCache::key(other)).has_value());
+
+  sw::BaselineCache there;  // another rank, sent the fit
+  there.put(sw::BaselineCache::key(fold), fitted);
+  // Its trials take the fit it was given, whatever data they pass (none is fitted again).
+  CHECK(there.get(fold, mission("m", 1, 200)) == fitted);
+  // What a rank has fitted or holds is kept: a second fit sent later changes nothing.
+  there.put(sw::BaselineCache::key(fold), "{}");
+  CHECK(there.get(fold, data) == fitted);
+}

@@ -8,6 +8,7 @@
 //
 // Threading: run_trial() reads `data` only; several trials run at once on different threads.
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -87,11 +88,19 @@ class BaselineCache {
  public:
   std::string get(const Fold& fold, const analysis::SequenceSet& train_data);
 
+  // Sharing fits between processes (the MPI ranks): a fold's key (its training missions and
+  // exclusions), the fit when there is one, and a fit made elsewhere (kept unless one is here).
+  static std::string key(const Fold& fold);
+  std::optional<std::string> find(const std::string& key);
+  void put(const std::string& key, const std::string& json);
+
  private:
   struct Entry {
     std::once_flag once;
     std::string json;
+    std::atomic<bool> ready{false};
   };
+  std::shared_ptr<Entry> entry(const std::string& key);
   std::mutex mutex_;
   std::map<std::string, std::shared_ptr<Entry>> by_fold_;  // train missions, exclusions -> fit
 };
