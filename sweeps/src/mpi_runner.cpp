@@ -693,7 +693,9 @@ class Root {
       channel_.post(r, kAssignment, end);
       w.ended = true;
     }
-    channel_.drain(std::chrono::seconds(10));
+    // The end is a few bytes (eager: taken at once); a dead worker never takes it, and rank 0
+    // must not linger then: until it exits, a rerun on this host cannot take its trials over.
+    channel_.drain(std::chrono::seconds(1));
   }
 
   void report_progress(bool force) {
