@@ -68,6 +68,45 @@ template <class Ar>
 constexpr bool kBinary = std::is_same_v<Ar, boost::archive::binary_oarchive> ||
                          std::is_same_v<Ar, boost::archive::binary_iarchive>;
 
+// Sizes are checked before allocation against what the payload can hold (every element takes
+// at least one byte in any archive format), so a malformed or relabelled archive (a file of one
+// format version read as another: the version is in the header, outside the payload's hash)
+// cannot request more memory than its own size.
+thread_local std::int64_t g_payload_bytes = std::int64_t{1} << 34;
+
+// Strings, bounded the same way. Boost's binary and text archives store a string as its length
+// and its bytes, and resize the string to the length read before reading the bytes, so a
+// relabelled archive made Boost allocate a garbage length (found by AddressSanitizer:
+// allocation-size-too-big; without it, exabytes throw bad_alloc, but gigabytes are granted by
+// overcommit and then written by the resize). Loading reads the length here instead, checks it,
+// and reads the bytes as Boost would (the layout, and so every file, is unchanged). The text
+// archive's stream is the one decode() gives it (g_text_stream). XML holds no length.
+thread_local std::istream* g_text_stream = nullptr;
+
+template <class Ar>
+void string_field(Ar& ar, const char* name, std::string& s) {
+  if constexpr (Ar::is_saving::value || std::is_same_v<Ar, boost::archive::xml_iarchive>) {
+    ar& make_nvp(name, s);
+  } else {
+    std::size_t n = 0;
+    if constexpr (kBinary<Ar>) {
+      ar.load_binary(&n, sizeof n);
+    } else {
+      ar >> n;
+      g_text_stream->get();  // the space after the length
+    }
+    if (n > static_cast<std::size_t>(g_payload_bytes))
+      throw Error(std::string("field ") + name + " has an invalid size");
+    s.resize(n);
+    if (n == 0) return;
+    if constexpr (kBinary<Ar>) {
+      ar.load_binary(s.data(), n);
+    } else if (!g_text_stream->read(s.data(), static_cast<std::streamsize>(n))) {
+      throw Error(std::string("field ") + name + " is cut short");
+    }
+  }
+}
+
 // Doubles: raw bytes in binary archives; in text and XML archives the shortest round-trip
 // decimal text (Boost's text streams cannot read back "nan" or "inf").
 template <class Ar>
@@ -83,7 +122,7 @@ void doubles(Ar& ar, const char* name, double* data, std::size_t n) {
     ar& make_nvp(name, text);
   } else {
     std::string text;
-    ar& make_nvp(name, text);
+    string_field(ar, name, text);
     std::size_t pos = 0;
     for (std::size_t i = 0; i < n; ++i) {
       while (pos < text.size() && text[pos] == ' ') ++pos;
@@ -101,12 +140,6 @@ template <class Ar>
 void scalar(Ar& ar, const char* name, double& v) {
   doubles(ar, name, &v, 1);
 }
-
-// Sizes are checked before allocation against what the payload can hold (every element takes
-// at least one byte in any archive format), so a malformed or relabelled archive (a file of one
-// format version read as another: the version is in the header, outside the payload's hash)
-// cannot request more memory than its own size.
-thread_local std::int64_t g_payload_bytes = std::int64_t{1} << 34;
 
 template <class Ar>
 void size_field(Ar& ar, const char* name, std::int64_t& n) {
@@ -163,8 +196,8 @@ void channels(Ar& ar, const char* name, std::vector<ChannelInfo>& cs) {
   size_field(ar, (std::string(name) + "_count").c_str(), n);
   if constexpr (Ar::is_loading::value) cs.resize(static_cast<std::size_t>(n));
   for (ChannelInfo& c : cs) {
-    ar& make_nvp("name", c.name);
-    ar& make_nvp("unit", c.unit);
+    string_field(ar, "name", c.name);
+    string_field(ar, "unit", c.unit);
     ar& make_nvp("is_angle", c.is_angle);
   }
 }
@@ -247,7 +280,7 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
   vector(ar, "best_parameters", s.best_parameters);
   scalar(ar, "best_loss", s.best_loss);
   ar& make_nvp("best_epoch", s.best_epoch);
-  ar& make_nvp("random_state", s.random_state);
+  string_field(ar, "random_state", s.random_state);
   vector(ar, "adam_m", s.adam.m);
   vector(ar, "adam_v", s.adam.v);
   ar& make_nvp("adam_t", s.adam.t);
@@ -261,8 +294,8 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
   std_doubles(ar, "curve_val", s.curve.val);
   scalar(ar, "seconds", s.seconds);
   // Caller's data.
-  ar& make_nvp("dataset_settings", c.dataset_settings);
-  ar& make_nvp("metadata", c.metadata);
+  string_field(ar, "dataset_settings", c.dataset_settings);
+  string_field(ar, "metadata", c.metadata);
 }
 
 std::string encode(const Checkpoint& checkpoint, ArchiveFormat format) {
@@ -300,6 +333,7 @@ Checkpoint decode(const std::string& payload, ArchiveFormat format, int version)
     }
     case ArchiveFormat::Text: {
       boost::archive::text_iarchive ar(in);
+      g_text_stream = &in;
       transfer(ar, c, version);
       break;
     }
