@@ -115,7 +115,8 @@ ResidualTest residual_test(const std::vector<Eigen::MatrixXd>& measured,
       if (evaluated[s](k)) {
         ++n;
         r_sum += r[s](k);
-        u_sum += inputs[s].row(k).transpose();
+        // No inputs (an autonomous model): row(k) of an empty matrix offsets a null pointer.
+        if (n_inputs > 0) u_sum += inputs[s].row(k).transpose();
       }
     }
   }
