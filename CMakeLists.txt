@@ -4,6 +4,10 @@ project(anemone VERSION 0.1.0 LANGUAGES CXX)
 option(ANEMONE_BUILD_TESTS "Build the Catch2 test suites" ON)
 option(ANEMONE_BUILD_BENCH "Build the benchmarks in bench/" ON)
 option(ANEMONE_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang; scripts/fuzz.sh)" OFF)
+# OFF: only the libraries without Qt (schema, logger, analysis, sweeps, sample_missions), their
+# tests and the fuzz targets; no reports/, no anemone CLI, no bench/. The sanitizer builds
+# (scripts/sanitize.sh) use it: Qt is not instrumented, and they need not build what they skip.
+option(ANEMONE_WITH_QT "Build the Qt parts: reports/, the anemone CLI and bench/" ON)
 set(ANEMONE_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data"
     CACHE PATH "Folder with the real data (tartan_auv/, cascaded_tanks/); tests skip when absent")
 
@@ -30,22 +34,26 @@ find_package(CLI11 REQUIRED)
 # Distributed sweeps (sweeps/src/mpi_*.cpp only): Boost.MPI over Open MPI.
 find_package(MPI REQUIRED COMPONENTS CXX)
 find_package(Boost 1.74 REQUIRED COMPONENTS serialization mpi)
-# Figures and paginated reports (reports/ only): QPainter on QImage, QSvgGenerator, QPdfWriter.
-find_package(Qt6 6.2 REQUIRED COMPONENTS Gui Svg)
+if(ANEMONE_WITH_QT)
+  # Figures and paginated reports (reports/ only): QPainter on QImage, QSvgGenerator, QPdfWriter.
+  find_package(Qt6 6.2 REQUIRED COMPONENTS Gui Svg)
+endif()
 
 add_subdirectory(schema)
 add_subdirectory(logger)
 add_subdirectory(analysis)
 add_subdirectory(sweeps)
-add_subdirectory(reports)
 add_subdirectory(sample_missions)
-add_subdirectory(cli)
+if(ANEMONE_WITH_QT)
+  add_subdirectory(reports)
+  add_subdirectory(cli)
+endif()
 
 if(ANEMONE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
-if(ANEMONE_BUILD_BENCH)
+if(ANEMONE_BUILD_BENCH AND ANEMONE_WITH_QT)
   add_subdirectory(bench)
 endif()
 if(ANEMONE_BUILD_FUZZERS)

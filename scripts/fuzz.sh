@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer targets of fuzz/ with clang-14 (every library with
-# -fsanitize=fuzzer-no-link,address,undefined) into build-fuzz/, then runs each for SECONDS
-# (default 10) from a seed corpus of the real files' first lines. A crash stops the script with
-# libFuzzer's report and the input in build-fuzz/crash-*; docs/RELIABILITY.md lists the runs.
+# Builds the libFuzzer targets of fuzz/ with clang-14 in the sanitizer build build-asan/ (every
+# library with -fsanitize=address,undefined,fuzzer-no-link, assertions on: scripts/sanitize.sh,
+# whose test suites share these objects), then runs each for SECONDS (default 10; .ci/run runs
+# 10) from a seed corpus of the real files' first lines. A crash stops the script with
+# libFuzzer's report and the input in build-asan/crash-*; docs/RELIABILITY.md lists the runs.
 #   scripts/fuzz.sh [SECONDS [TARGET...]]     targets: line_protocol nmea toml_configs
 #                                             csv_import model_file (default: all)
 set -euo pipefail
@@ -11,15 +12,8 @@ seconds="${1:-10}"
 shift || true
 targets=("$@")
 ((${#targets[@]})) || targets=(line_protocol nmea toml_configs csv_import model_file)
-command -v clang++-14 >/dev/null ||
-  { echo "fuzz: clang++-14 missing (packages clang-14 libclang-rt-14-dev)" >&2; exit 2; }
-export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$PWD}" CCACHE_NOHASHDIR="${CCACHE_NOHASHDIR:-true}"
-dir=build-fuzz
-flags="-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -g -O1"
-cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_COMPILER=clang++-14 \
-  -DCMAKE_CXX_FLAGS="$flags" -DANEMONE_BUILD_FUZZERS=ON -DANEMONE_BUILD_TESTS=OFF \
-  -DANEMONE_BUILD_BENCH=OFF >/dev/null
-cmake --build "$dir" -j "$(nproc)" $(printf -- '--target fuzz_%s ' "${targets[@]}")
+dir=build-asan
+scripts/sanitize.sh build-fuzz
 
 # Seeds: the first lines of the real inputs each target reads.
 seeds="$dir/seeds"

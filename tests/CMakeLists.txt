@@ -4,27 +4,53 @@
 # one CTest test; `anemone_<folder>_tests "[tag]"` runs a subset.
 find_package(Catch2 2 REQUIRED)
 
+# The anemone binary that tests run as a separate process (run_anemone): this build's, or, in a
+# build without Qt (which has no CLI), the one named by ANEMONE_TEST_BINARY (scripts/sanitize.sh
+# names the normal build's; the child process is then not instrumented, the test process is).
+if(TARGET anemone)
+  set(anemone_binary "$<TARGET_FILE:anemone>")
+else()
+  set(ANEMONE_TEST_BINARY "${PROJECT_SOURCE_DIR}/build/cli/anemone"
+      CACHE FILEPATH "The anemone binary the tests run in a build without Qt")
+  set(anemone_binary "${ANEMONE_TEST_BINARY}")
+endif()
+
+# Catch2's implementation, shared by both mains. In a sanitizer build (scripts/sanitize.sh) it is
+# compiled without instrumentation and unoptimized: it is the test framework, not code under
+# test, and instrumenting it cost more compile time than any test file.
+add_library(anemone_catch STATIC support/catch_impl.cpp)
+target_include_directories(anemone_catch PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/support")
+target_link_libraries(anemone_catch PUBLIC Catch2::Catch2)
+target_compile_features(anemone_catch PUBLIC cxx_std_20)
+if(CMAKE_CXX_FLAGS MATCHES "-fsanitize=")
+  target_compile_options(anemone_catch PRIVATE -fno-sanitize=all -O0)
+endif()
+
 add_library(anemone_test_support STATIC support/test_main.cpp support/support.cpp)
 target_include_directories(anemone_test_support PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/support")
-target_link_libraries(anemone_test_support PUBLIC Catch2::Catch2 anemone::schema)
+target_link_libraries(anemone_test_support PUBLIC anemone_catch anemone::schema)
 target_compile_definitions(anemone_test_support PUBLIC
   ANEMONE_DATA_DIR_DEFAULT="${ANEMONE_DATA_DIR}"
   ANEMONE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   ANEMONE_TEST_VECTORS_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/test-vectors"
-  ANEMONE_BINARY="$<TARGET_FILE:anemone>")
+  ANEMONE_BINARY="${anemone_binary}")
 anemone_warnings(anemone_test_support)
-add_dependencies(anemone_test_support anemone)
+if(TARGET anemone)
+  add_dependencies(anemone_test_support anemone)
+endif()
 
 add_library(anemone_data_test_support STATIC support/data_test_main.cpp support/support.cpp)
 target_include_directories(anemone_data_test_support PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/support")
-target_link_libraries(anemone_data_test_support PUBLIC Catch2::Catch2 anemone::schema)
+target_link_libraries(anemone_data_test_support PUBLIC anemone_catch anemone::schema)
 target_compile_definitions(anemone_data_test_support PUBLIC
   ANEMONE_DATA_DIR_DEFAULT="${ANEMONE_DATA_DIR}"
   ANEMONE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   ANEMONE_TEST_VECTORS_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/test-vectors"
-  ANEMONE_BINARY="$<TARGET_FILE:anemone>")
+  ANEMONE_BINARY="${anemone_binary}")
 anemone_warnings(anemone_data_test_support)
-add_dependencies(anemone_data_test_support anemone)
+if(TARGET anemone)
+  add_dependencies(anemone_data_test_support anemone)
+endif()
 
 # anemone_test_suite(FOLDER LIBS...): builds tests/FOLDER into anemone_FOLDER_tests (and
 # anemone_FOLDER_data_tests) and registers every TEST_CASE with CTest.
@@ -63,8 +89,22 @@ anemone_test_suite(logger anemone::logger SQLite::SQLite3)
 anemone_test_suite(analysis anemone::analysis)
 anemone_test_suite(sample_missions anemone::sample_missions)
 anemone_test_suite(sweeps anemone::sweeps)
-anemone_test_suite(reports anemone::reports Qt6::Gui)
-anemone_test_suite(cli anemone::logger nlohmann_json::nlohmann_json)
+# What ThreadSanitizer runs (scripts/sanitize.sh tsan): the recorder's tests (its thread and the
+# sending test thread), the sweeps suite (the sweep runner's worker threads) and the batch
+# trainer's tests (its worker pool on 1 to 3 threads), in one executable so that the TSan build
+# compiles no other test file. Built only when asked for by name.
+file(GLOB sweeps_tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/sweeps/*_test.cpp")
+list(FILTER sweeps_tests EXCLUDE REGEX "_data_test\\.cpp$")
+add_executable(anemone_thread_tests EXCLUDE_FROM_ALL logger/recorder_test.cpp
+                                                     analysis/batch_trainer_test.cpp ${sweeps_tests})
+target_link_libraries(anemone_thread_tests PRIVATE anemone_test_support anemone::logger
+                                                   anemone::sweeps SQLite::SQLite3)
+anemone_warnings(anemone_thread_tests)
+
+if(ANEMONE_WITH_QT)
+  anemone_test_suite(reports anemone::reports Qt6::Gui)
+  anemone_test_suite(cli anemone::logger nlohmann_json::nlohmann_json)
+endif()
 
 # The engine's layer kernels have two builds (analysis/src/simd/layer_kernels.hpp); on a CPU with
 # AVX-512 the suites above test that one, so the portable build runs the engine's tests again.
@@ -78,10 +118,14 @@ set_tests_properties(analysis_data_generic_simd PROPERTIES ENVIRONMENT "ANEMONE_
                                                            SKIP_RETURN_CODE 77 TIMEOUT 1800
                                                            LABELS "analysis;data")
 
-# The set-up scripts (tests/scripts/*_test.sh, shell): run with bash, 77 means skipped.
-file(GLOB script_tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/scripts/*_test.sh")
-foreach(t IN LISTS script_tests)
-  get_filename_component(name "${t}" NAME_WE)
-  add_test(NAME scripts_${name} COMMAND bash "${t}")
-  set_tests_properties(scripts_${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS scripts)
-endforeach()
+# The set-up scripts (tests/scripts/*_test.sh, shell): run with bash, 77 means skipped. Not in a
+# build without Qt (a sanitizer build): they test no compiled code.
+if(ANEMONE_WITH_QT)
+  file(GLOB script_tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/scripts/*_test.sh")
+  foreach(t IN LISTS script_tests)
+    get_filename_component(name "${t}" NAME_WE)
+    add_test(NAME scripts_${name} COMMAND bash "${t}")
+    set_tests_properties(scripts_${name} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120
+                                                    LABELS scripts)
+  endforeach()
+endif()

@@ -1,9 +1,6 @@
 // Main of the suites that read ../shared/data: when the folder is absent every test exits 77,
 // which CTest reports as skipped (SKIP_RETURN_CODE), never as passed. Listing still works so
 // that catch_discover_tests can register the tests.
-#define CATCH_CONFIG_RUNNER
-#include <catch2/catch.hpp>
-
 #include <filesystem>
 #include <iostream>
 #include <string_view>
@@ -26,5 +23,5 @@ int main(int argc, char** argv) {
               << " is absent (set ANEMONE_TEST_VECTORS to run these tests)\n";
     return 77;
   }
-  return Catch::Session().run(argc, argv);
+  return anemone::test::run_catch(argc, argv);
 }

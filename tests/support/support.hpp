@@ -9,6 +9,9 @@
 
 namespace anemone::test {
 
+// Runs Catch2 on the command line (catch_impl.cpp): what both mains return.
+int run_catch(int argc, char** argv);
+
 // A fresh directory removed (recursively) on destruction, unless ANEMONE_KEEP_TEST_DIRS is set
 // (to look at what a test wrote: rendered reports, databases).
 class TempDir {

@@ -1,0 +1,136 @@
+// The sweep runner in this process (the CLI tests run it through the anemone binary): worker
+// threads, each with its own connection, claiming trials, saving checkpoints and storing results
+// at once. ThreadSanitizer runs this suite (scripts/sanitize.sh tsan), so these tests are what
+// puts the runner's threads under it; they check results as well, not only that nothing races.
+#include <atomic>
+#include <map>
+
+#include <catch2/catch.hpp>
+
+#include "anemone/schema/database.hpp"
+#include "anemone/sweeps/runner.hpp"
+#include "anemone/sweeps/spec.hpp"
+#include "anemone/sweeps/store.hpp"
+#include "support.hpp"
+
+namespace sw = anemone::sweeps;
+namespace schema = anemone::schema;
+
+namespace {
+
+// sample_missions/sweeps/small.toml cut to 4 short trials (2 hidden sizes x 2 seeds).
+const char* const kSpec = R"(name = "runner"
+[data]
+missions = ["transit", "approach"]
+inputs = ["tau_x", "tau_z", "tau_N"]
+outputs = ["depth", "heading"]
+rate = 10
+[[data.import]]
+mission = "transit"
+mapping = "../mappings/sample_rov.toml"
+dir = "../transit"
+[[data.import]]
+mission = "approach"
+mapping = "../mappings/sample_rov.toml"
+dir = "../approach"
+[train]
+window = 200
+batch-windows = 4
+epochs = 40
+patience = 0
+[grid]
+hidden = ["2", "3"]
+[cv]
+scheme = "train_test"
+train = ["transit"]
+test = ["approach"]
+seeds = [1, 2]
+[eval]
+horizons = [2]
+)";
+
+sw::SweepSpec spec() {
+  return sw::parse_sweep_spec(kSpec, "runner.toml",
+                              anemone::test::source_dir() / "sample_missions" / "sweeps");
+}
+
+// Runs the spec on a new database at `db_path` with `options`; returns the counts.
+sw::TrialCounts run(const std::filesystem::path& db_path, const sw::RunOptions& options) {
+  auto db = schema::Database::open(db_path);
+  const sw::PreparedSweep prepared = sw::prepare_sweep(db, spec());
+  return sw::run_sweep(db.path(), prepared, options);
+}
+
+// Every trial's metrics, by key, as JSON text (compared bit for bit; the rest of a result holds
+// wall times).
+std::map<std::string, std::string> results(const std::filesystem::path& db_path) {
+  auto db = schema::Database::open(db_path);
+  sw::TrialStore store(db);
+  std::map<std::string, std::string> out;
+  for (const auto& t : store.trials(store.get_sweep("").id)) {
+    INFO(t.key << ": " << t.state << " " << t.reason);
+    CHECK(t.state == "done");
+    REQUIRE(t.result.contains("metrics"));
+    out[t.key] = t.result["metrics"].dump();
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("two worker threads run every trial once, with the results of one worker",
+          "[sweeps][runner]") {
+  anemone::test::TempDir dir;
+  sw::RunOptions one;
+  const sw::TrialCounts a = run(dir / "one.db", one);
+  CHECK(a.done == 4);
+  CHECK(a.total() == 4);
+
+  sw::RunOptions two;
+  two.workers = 2;
+  two.checkpoint_every_s = 0.01;  // checkpoints written while the other worker stores results
+  std::atomic<int> progress_calls{0};
+  two.progress = [&](const sw::Progress&) { ++progress_calls; };
+  const sw::TrialCounts b = run(dir / "two.db", two);
+  CHECK(b.done == 4);
+  CHECK(b.total() == 4);
+  CHECK(progress_calls.load() >= 1);
+
+  const auto ra = results(dir / "one.db");
+  const auto rb = results(dir / "two.db");
+  CHECK(ra.size() == 4);
+  CHECK(ra == rb);
+}
+
+TEST_CASE("a run stopped mid-trial resumes from its checkpoints to the uninterrupted results",
+          "[sweeps][runner]") {
+  anemone::test::TempDir dir;
+  REQUIRE(run(dir / "reference.db", {}).done == 4);
+
+  // Stopped from the start: no trial ends done or failed, all stay pending.
+  std::atomic<bool> stop{true};
+  sw::RunOptions options;
+  options.workers = 2;
+  options.checkpoint_every_s = 0.01;
+  options.stop = &stop;
+  const sw::TrialCounts none = run(dir / "s.db", options);
+  CHECK(none.done + none.failed + none.running == 0);
+  CHECK(none.pending == 4);
+
+  // Stopped by a worker thread when it finishes its first trial, while the other trains: that
+  // one checkpoints and goes back to pending.
+  stop = false;
+  options.log = [&](const std::string&) { stop = true; };
+  const sw::TrialCounts part = run(dir / "s.db", options);
+  CHECK(part.done >= 1);
+  CHECK(part.done < 4);
+  CHECK(part.failed + part.running == 0);
+  CHECK(part.done + part.pending == 4);
+
+  stop = false;
+  options.log = {};
+  const sw::TrialCounts rest = run(dir / "s.db", options);
+  CHECK(rest.done == 4);
+  CHECK(rest.total() == 4);
+  CHECK(results(dir / "s.db") == results(dir / "reference.db"));
+}
