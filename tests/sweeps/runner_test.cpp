@@ -18,7 +18,9 @@ namespace schema = anemone::schema;
 
 namespace {
 
-// sample_missions/sweeps/small.toml cut to 4 short trials (2 hidden sizes x 2 seeds).
+// sample_missions/sweeps/small.toml cut to 4 short trials (2 hidden sizes x 2 seeds), from a
+// random start (the linear start's observer costs ten times the training under the sanitizers,
+// and this tests the runner, not the trainer).
 const char* const kSpec = R"(name = "runner"
 [data]
 missions = ["transit", "approach"]
@@ -34,6 +36,7 @@ mission = "approach"
 mapping = "../mappings/sample_rov.toml"
 dir = "../approach"
 [train]
+init = "random"
 window = 200
 batch-windows = 4
 epochs = 40
