@@ -73,9 +73,20 @@ void TrainOptions::Validate() const {
   if (horizon < 0) fail("horizon must be >= 0 samples (0: none)");
   if (anchor_stride < 0) fail("anchor_stride must be >= 0 samples (0: consecutive windows)");
   if (linear_epochs < 0) fail("linear_epochs must be >= 0 (0: the ARX fit as it is)");
+  if (min_steps < 0) fail("min_steps must be >= 0 (0: epochs alone)");
+  if (patience_steps < 0) fail("patience_steps must be >= 0 (0: patience alone)");
+  if (restarts < 1 || restarts > 1000) fail("restarts must be in [1, 1000]");
   if (lbfgs.memory < 1) fail("lbfgs memory must be >= 1");
   if (!(adam.beta1 >= 0.0 && adam.beta1 < 1.0 && adam.beta2 >= 0.0 && adam.beta2 < 1.0))
     fail("Adam betas must be in [0, 1)");
+}
+
+std::uint64_t restart_seed(std::uint64_t seed, int k) {
+  // SplitMix64 of the pair: neighbouring seeds and starts give unrelated streams.
+  std::uint64_t z = seed + 0x9E3779B97F4A7C15ULL * static_cast<std::uint64_t>(k);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
 }
 
 DataSplit split_data(const std::vector<Sequence>& data, const TrainOptions& options) {
@@ -251,10 +262,66 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   }
   const bool has_val = !split.validation.empty();
 
+  // The budget in epochs: at least min_steps optimizer steps, a patience of at least
+  // patience_steps steps.
+  const Index batch = options.batch_windows == 0 ? summary.windows
+                                                 : std::min(options.batch_windows, summary.windows);
+  const Index steps_per_epoch =
+      options.optimizer == OptimizerKind::Adam ? (summary.windows + batch - 1) / batch : 1;
+  auto epochs_for = [&](Index epochs, Index steps) {
+    const Index needed = (steps + steps_per_epoch - 1) / steps_per_epoch;
+    return static_cast<int>(std::min<Index>(std::max(epochs, needed), 1'000'000'000));
+  };
+  const int epochs = epochs_for(options.epochs, options.min_steps);
+  const int patience =
+      options.patience == 0 ? 0 : epochs_for(options.patience, options.patience_steps);
+
+  const bool fresh = !state.started();
+  // Random starts (restarts > 1), trained to the end before the configured start, each on a
+  // copy of the network: random draws whose bypass, if any, is silent (and held there), so that
+  // the linear start competes with networks that owe it nothing. Their best parameters enter the
+  // configured start's state as its best so far (epoch 0), which its own epochs must beat. They
+  // are not checkpointed: a run stopped among them starts again (the same starts, seeded).
+  TrainerState starts;
+  if (fresh && options.restarts > 1 && options.initialize) {
+    for (int k = 1; k < options.restarts; ++k) {
+      DynamicNetwork candidate(network.spec());
+      TrainOptions o = options;
+      o.restarts = 1;
+      o.seed = restart_seed(options.seed, k);
+      o.init_kind = InitKind::Random;
+      o.initialize = false;  // drawn here; then the draw itself is epoch 0
+      Random draw(o.seed);
+      candidate.initialize(draw, options.init);
+      if (has_linear_bypass(candidate.spec())) silence_bypass(candidate);
+      TrainerState s;
+      const TrainSummary r =
+          train_batch(candidate, data, o, s, [&](const EpochReport& report, const TrainerState&) {
+            if (!on_epoch) return true;
+            EpochReport relabelled = report;
+            relabelled.start = k;
+            relabelled.starts = options.restarts;
+            return on_epoch(relabelled, TrainerState{});
+          });
+      if (r.status == TrainStatus::Interrupted) {
+        summary.status = TrainStatus::Interrupted;
+        summary.message = "stopped in random start " + std::to_string(k) + " of " +
+                          std::to_string(options.restarts - 1) + " (not resumable: starts again)";
+        state = TrainerState{};
+        return summary;
+      }
+      starts.start_losses.push_back(r.best_loss);
+      if (std::isfinite(r.best_loss) && r.best_loss < starts.best_loss) {
+        starts.best_loss = r.best_loss;
+        starts.best_parameters = candidate.parameters();
+        starts.best_start = k;
+      }
+    }
+  }
+
   Random random(options.seed);
   // A start that is not a random draw (the linear start, or parameters given) is epoch 0: the
   // result is never worse than it on the validation parts.
-  const bool fresh = !state.started();
   const bool score_start = fresh && (options.init_kind == InitKind::Linear || !options.initialize);
   if (fresh) {
     if (options.init_kind == InitKind::Linear) {
@@ -264,6 +331,12 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     }
     state = TrainerState{};
     state.parameters = network.parameters();
+    state.start_losses = starts.start_losses;
+    if (starts.best_parameters.size() > 0) {
+      state.best_loss = starts.best_loss;
+      state.best_parameters = starts.best_parameters;
+      state.best_start = starts.best_start;
+    }
   } else {
     if (state.parameters.size() != network.parameter_count())
       throw Error("training state has " + std::to_string(state.parameters.size()) +
@@ -280,14 +353,13 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   Evaluator evaluator(network, threads, options.initial_state);
   std::vector<Index> all(split.windows.size());
   std::iota(all.begin(), all.end(), Index{0});
-  const Index batch =
-      options.batch_windows == 0 ? static_cast<Index>(all.size()) : options.batch_windows;
   if (score_start) {
     const double start = has_val ? evaluator.sequences(split.validation, options.loss(), nullptr)
                                  : evaluator.windows(split, all, options.loss(), nullptr, nullptr);
-    if (std::isfinite(start)) {
+    if (std::isfinite(start) && !(start >= state.best_loss)) {
       state.best_loss = start;
       state.best_parameters = x;
+      state.best_start = 0;
     }
   }
 
@@ -296,6 +368,8 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     summary.message = std::move(message);
     summary.epochs_run = static_cast<int>(state.epoch);
     summary.best_epoch = static_cast<int>(state.best_epoch);
+    summary.best_start = static_cast<int>(state.best_start);
+    summary.start_losses = state.start_losses;
     summary.best_loss = std::isfinite(state.best_loss) ? state.best_loss : summary.best_loss;
     summary.curve = state.curve;
     summary.seconds = state.seconds;
@@ -318,12 +392,21 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     return summary;
   };
 
+  // Where the kept parameters come from, for the summary's message.
+  auto best_text = [&]() {
+    if (state.best_start > 0)
+      return "random start " + std::to_string(state.best_start) + " of " +
+             std::to_string(options.restarts - 1) + " (it beat every epoch of the " +
+             std::string(to_string(options.init_kind)) + " start)";
+    return "epoch " + std::to_string(state.best_epoch);
+  };
+
   Vector gradient;
   // (Also after a warm start from such a model, whose init_kind is then random.)
   const Index frozen_from = has_linear_bypass(network.spec())
                                 ? network.offsets(network.bypass_begin()).W
                                 : network.parameter_count();
-  while (state.epoch < options.epochs) {
+  while (state.epoch < epochs) {
     const auto t0 = Clock::now();
     double train_loss = 0.0;
     bool finite = true;
@@ -386,12 +469,14 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     ++state.epoch;
     EpochReport report;
     report.epoch = static_cast<int>(state.epoch);
-    report.epochs = options.epochs;
+    report.epochs = epochs;
+    report.starts = options.restarts;
     report.train_loss = train_loss;
     report.val_loss = val_loss;
     if (metric < state.best_loss) {
       state.best_loss = metric;
       state.best_epoch = state.epoch;
+      state.best_start = 0;
       state.best_parameters = x;
       report.improved = true;
     }
@@ -407,16 +492,14 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     if (on_epoch && !on_epoch(report, state)) {
       return finish(TrainStatus::Interrupted, "stopped after epoch " + std::to_string(state.epoch));
     }
-    if (options.patience > 0 && state.epoch - state.best_epoch >= options.patience) {
+    if (patience > 0 && state.epoch - state.best_epoch >= patience) {
       return finish(TrainStatus::EarlyStopped,
                     "no improvement of the " + std::string(has_val ? "validation" : "training") +
-                        " loss for " + std::to_string(options.patience) + " epochs; best epoch " +
-                        std::to_string(state.best_epoch));
+                        " loss for " + std::to_string(patience) + " epochs; best " + best_text());
     }
   }
-  return finish(TrainStatus::Completed, "ran " + std::to_string(state.epoch) +
-                                            " epochs; best epoch " +
-                                            std::to_string(state.best_epoch));
+  return finish(TrainStatus::Completed,
+                "ran " + std::to_string(state.epoch) + " epochs; best " + best_text());
 }
 
 }  // namespace anemone::analysis

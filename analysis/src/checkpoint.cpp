@@ -262,6 +262,11 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
     ar& make_nvp("linear_epochs", o.linear_epochs);
     enumeration(ar, "initial_state", o.initial_state);
   }
+  if (version >= 4) {
+    ar& make_nvp("min_steps", o.min_steps);
+    ar& make_nvp("patience_steps", o.patience_steps);
+    ar& make_nvp("restarts", o.restarts);
+  }
   scalar(ar, "adam_lr", o.adam.lr);
   scalar(ar, "adam_beta1", o.adam.beta1);
   scalar(ar, "adam_beta2", o.adam.beta2);
@@ -280,6 +285,10 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
   vector(ar, "best_parameters", s.best_parameters);
   scalar(ar, "best_loss", s.best_loss);
   ar& make_nvp("best_epoch", s.best_epoch);
+  if (version >= 4) {
+    ar& make_nvp("best_start", s.best_start);
+    std_doubles(ar, "start_losses", s.start_losses);
+  }
   string_field(ar, "random_state", s.random_state);
   vector(ar, "adam_m", s.adam.m);
   vector(ar, "adam_v", s.adam.v);

@@ -167,6 +167,12 @@ Matrix run_linear_stack(const DynamicNetwork& network, int first, const ConstMat
 
 }  // namespace
 
+void silence_bypass(DynamicNetwork& network) {
+  const int sum = network.bypass_begin() + 1;
+  const Layer& S = network.layers()[static_cast<std::size_t>(sum)];
+  network.set_layer(sum, Matrix::Zero(S.W.rows(), S.W.cols()), Vector::Zero(S.c.size()), S.B, S.g);
+}
+
 NetworkState observe_state(const DynamicNetwork& network, const ConstMatrixRef& inputs,
                            const ConstMatrixRef& outputs, Index warmup, Workspace& workspace,
                            Matrix* warmup_outputs) {
@@ -217,9 +223,7 @@ void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& dat
     // Too little data for the ARX grid (segments shorter than its largest lags): no linear
     // model to start from, so the bypass stays silent (its sum layer zero, held by Adam) and the
     // layers start from their random draw, as with --init random.
-    const int sum = network.bypass_begin() + 1;
-    const Layer& S = network.layers()[static_cast<std::size_t>(sum)];
-    network.set_layer(sum, Matrix::Zero(S.W.rows(), S.W.cols()), S.c, S.B, S.g);
+    silence_bypass(network);
     return;
   }
   set_bypass(network, arx);

@@ -127,7 +127,20 @@ SequenceSet exclude_time(const SequenceSet& set, const std::vector<TimeRange>& r
 
 namespace {
 
-enum class Kind { Int, Seed, Number, Seconds, Horizon, Choice, Names, Sizes, Layers, Clock, Flag };
+enum class Kind {
+  Int,
+  IntOrAuto,
+  Seed,
+  Number,
+  Seconds,
+  Horizon,
+  Choice,
+  Names,
+  Sizes,
+  Layers,
+  Clock,
+  Flag
+};
 
 struct OptionDef {
   TrainOptionInfo info;
@@ -217,7 +230,15 @@ const std::vector<OptionDef>& option_defs() {
             Kind::Int),
         def("optimizer", "KIND", "adam", "adam or lbfgs", Kind::Choice, {"adam", "lbfgs"}),
         def("lr", "NUMBER", format_double(t.lr), "Adam step size", Kind::Number),
-        def("epochs", "INT", int_text(t.epochs), "Maximum epochs (early stopping may end sooner)",
+        def("epochs", "INT|auto", int_text(t.epochs),
+            "Maximum epochs (early stopping may end sooner); auto: " + int_text(t.epochs) +
+                " epochs but at least " + int_text(kAutoMinSteps) +
+                " optimizer steps (one per batch of windows), so that short data trains as long "
+                "as long data",
+            Kind::IntOrAuto),
+        def("restarts", "N", int_text(t.restarts),
+            "Batch trainer: starts trained, the one best on the validation tail kept: the --init "
+            "start and N - 1 random starts (docs/engine.md, Restarts)",
             Kind::Int),
         def("window", "SAMPLES", int_text(t.window), "Training window length in samples",
             Kind::Int),
@@ -231,8 +252,10 @@ const std::vector<OptionDef>& option_defs() {
             Kind::Int),
         def("val-fraction", "FRACTION", format_double(t.val_fraction),
             "Tail of the training data held out for early stopping", Kind::Number),
-        def("patience", "EPOCHS", int_text(t.patience),
-            "Epochs without improvement before stopping (0: off)", Kind::Int),
+        def("patience", "EPOCHS|auto", int_text(t.patience),
+            "Epochs without improvement before stopping (0: off); auto: " + int_text(t.patience) +
+                " epochs but at least " + int_text(kAutoPatienceSteps) + " optimizer steps",
+            Kind::IntOrAuto),
         def("clip", "NORM", format_double(t.clip_norm), "Gradient norm clip (0: off)",
             Kind::Number),
         def("seed", "INT", "1", "Seed of every random choice", Kind::Seed),
@@ -259,6 +282,9 @@ std::string canonical(const OptionDef& d, const std::string& value) {
     return Error(what + ": expected " + expected + ", got '" + value + "'");
   };
   switch (d.kind) {
+    case Kind::IntOrAuto:
+      if (value == "auto") return value;
+      [[fallthrough]];
     case Kind::Int: {
       auto v = parse_int(value);
       if (!v || *v < std::numeric_limits<int>::min() || *v > std::numeric_limits<int>::max())
@@ -478,13 +504,23 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   auto& o = job.options;
   o.optimizer = parse_optimizer(v.at("optimizer"));
   o.lr = num("lr");
-  o.epochs = integer("epochs");
+  // auto: the library's epochs and patience, extended to step budgets (TrainOptions).
+  if (v.at("epochs") == "auto") {
+    o.min_steps = kAutoMinSteps;
+  } else {
+    o.epochs = integer("epochs");
+  }
+  if (v.at("patience") == "auto") {
+    o.patience_steps = kAutoPatienceSteps;
+  } else {
+    o.patience = integer("patience");
+  }
+  o.restarts = integer("restarts");
   o.window = integer("window");
   o.warmup = integer("train-warmup");
   o.batch_windows = integer("batch-windows");
   o.anchor_stride = integer("anchor-stride");
   o.val_fraction = num("val-fraction");
-  o.patience = integer("patience");
   o.clip_norm = num("clip");
   o.seed = static_cast<std::uint64_t>(*parse_int(v.at("seed")));
   o.init_kind = parse_init_kind(v.at("init"));
@@ -630,10 +666,14 @@ nlohmann::json summary_to_json(const TrainSummary& s) {
   nlohmann::json curve_train = nlohmann::json::array(), curve_val = nlohmann::json::array();
   for (double v : s.curve.train) curve_train.push_back(num(v));
   for (double v : s.curve.val) curve_val.push_back(num(v));
+  nlohmann::json starts = nlohmann::json::array();
+  for (double v : s.start_losses) starts.push_back(num(v));
   return {{"status", to_string(s.status)},
           {"message", s.message},
           {"epochs_run", s.epochs_run},
           {"best_epoch", s.best_epoch},
+          {"best_start", s.best_start},
+          {"start_losses", starts},
           {"final_train_loss", num(s.final_train_loss)},
           {"final_val_loss", num(s.final_val_loss)},
           {"best_loss", num(s.best_loss)},

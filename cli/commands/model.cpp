@@ -223,7 +223,14 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   ctx.log("training " + std::to_string(network.parameter_count()) + " parameters (layers " +
           an::layers_text(model.spec) + ") on " + std::to_string(data.samples()) + " samples (" +
           std::to_string(data.segments()) + " segment(s)), " +
-          std::to_string(model.options.epochs) + " epochs max, " +
+          std::to_string(model.options.epochs) + " epochs max" +
+          (model.options.min_steps > 0
+               ? " (at least " + std::to_string(model.options.min_steps) + " optimizer steps)"
+               : std::string()) +
+          (model.options.restarts > 1 && model.trainer == an::TrainerKind::Batch
+               ? ", " + std::to_string(model.options.restarts) + " starts"
+               : std::string()) +
+          ", " +
           (model.trainer == an::TrainerKind::Online
                ? std::string("online")
                : std::string(an::to_string(model.options.optimizer))) +
@@ -238,7 +245,9 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   auto last_line = std::chrono::steady_clock::time_point{};
   double epoch_seconds = 0;
   auto save_checkpoint = [&](const an::TrainerState& state) {
-    if (model.trainer != an::TrainerKind::Batch) return;
+    // Nothing to save online, nor during the random starts (TrainOptions::restarts: they run
+    // again on a resume).
+    if (model.trainer != an::TrainerKind::Batch || !state.started()) return;
     an::ModelFile ck = model;
     ck.parameters = state.parameters;
     ck.state = state;
@@ -258,11 +267,14 @@ void run_train(const Context& ctx, const TrainArgs& a) {
     if (model.trainer == an::TrainerKind::Batch && !ctx.quiet &&
         (tty || ctx.verbose || now - last_line > std::chrono::seconds(5) || r.epoch == r.epochs)) {
       last_line = now;
-      std::string line = "epoch " + std::to_string(r.epoch) + "/" + std::to_string(r.epochs) +
-                         "  loss " + fixed(r.train_loss, 6) + "  val " +
-                         (std::isfinite(r.val_loss) ? fixed(r.val_loss, 6) : "-") +
-                         (r.improved ? " *" : "  ") + "  ETA " +
-                         duration_text(epoch_seconds * (r.epochs - r.epoch));
+      std::string line =
+          (r.starts > 1
+               ? "start " + std::to_string(r.start + 1) + "/" + std::to_string(r.starts) + "  "
+               : std::string()) +
+          "epoch " + std::to_string(r.epoch) + "/" + std::to_string(r.epochs) + "  loss " +
+          fixed(r.train_loss, 6) + "  val " +
+          (std::isfinite(r.val_loss) ? fixed(r.val_loss, 6) : "-") + (r.improved ? " *" : "  ") +
+          "  ETA " + duration_text(epoch_seconds * (r.epochs - r.epoch));
       std::cerr << (tty ? "\r" + line + "   " : line + "\n") << std::flush;
     }
     return stop_reason.empty();
@@ -274,8 +286,12 @@ void run_train(const Context& ctx, const TrainArgs& a) {
 
   // A validation loss that never improved after the first epochs means the model is an early,
   // barely trained network: say so instead of printing a success.
-  if (model.trainer == an::TrainerKind::Batch && summary.best_epoch == 0 &&
-      summary.epochs_run > 0) {
+  if (model.trainer == an::TrainerKind::Batch && summary.best_start > 0) {
+    ctx.log("note: random start " + std::to_string(summary.best_start) + " beat the " +
+            std::string(an::to_string(model.options.init_kind)) +
+            " start on the validation loss; the model is that network (docs/engine.md, Restarts)");
+  } else if (model.trainer == an::TrainerKind::Batch && summary.best_epoch == 0 &&
+             model.options.init_kind == an::InitKind::Linear && summary.epochs_run > 0) {
     ctx.log(std::string("note: no epoch beat the linear start on the ") +
             (summary.val_samples > 0 ? "validation" : "training") +
             " loss, so the model is the linear model (the layers' output stays zero; "

@@ -218,6 +218,128 @@ TEST_CASE("the epoch callback sees every epoch and can interrupt; the state resu
   }
 }
 
+TEST_CASE("step budgets extend epochs and patience on data with few windows per epoch",
+          "[analysis][batch]") {
+  Random random(7);
+  const auto data = anemone::test::simulated_system(random, 1, 700);
+  TrainOptions o = quick_options();  // 560 training samples in windows of 200: 3 windows
+  o.batch_windows = 1;               // 3 Adam steps per epoch
+  o.epochs = 4;
+  o.min_steps = 20;  // ceil(20 / 3) = 7 epochs
+  DynamicNetwork net = small_network();
+  TrainerState state;
+  TrainSummary s = train_batch(net, data, o, state, [](const EpochReport& r, const TrainerState&) {
+    CHECK(r.epochs == 7);
+    return true;
+  });
+  REQUIRE(split_data(data, o).windows.size() == 3);
+  CHECK(s.status == TrainStatus::Completed);
+  CHECK(s.epochs_run == 7);
+  o.min_steps = 6;  // fewer steps than the epochs give: the epochs rule
+  state = TrainerState{};
+  CHECK(train_batch(net, data, o, state).epochs_run == 4);
+
+  // Patience in steps: lr large enough that the validation loss stops improving quickly.
+  o.lr = 0.3;
+  o.epochs = 200;
+  o.min_steps = 0;
+  o.patience = 2;
+  o.patience_steps = 12;  // ceil(12 / 3) = 4 epochs
+  state = TrainerState{};
+  s = train_batch(net, data, o, state);
+  REQUIRE(s.status == TrainStatus::EarlyStopped);
+  CHECK(s.epochs_run == s.best_epoch + 4);
+  CHECK_THAT(s.message, Catch::Contains("for 4 epochs"));
+}
+
+TEST_CASE("restarts keep the start best on validation; each random start is its documented draw",
+          "[analysis][batch]") {
+  Random random(8);
+  const auto data = anemone::test::simulated_system(random, 2, 600);
+  TrainOptions o = quick_options();
+  o.restarts = 3;
+  DynamicNetwork net = small_network();
+  TrainerState state;
+  std::vector<int> starts_seen;
+  const TrainSummary s =
+      train_batch(net, data, o, state, [&](const EpochReport& r, const TrainerState& st) {
+        CHECK(r.starts == 3);
+        // Random starts are not checkpointable: an empty state.
+        CHECK(st.started() == (r.start == 0));
+        if (starts_seen.empty() || starts_seen.back() != r.start) starts_seen.push_back(r.start);
+        return true;
+      });
+  CHECK(starts_seen == std::vector<int>{1, 2, 0});
+  REQUIRE(s.start_losses.size() == 2);
+
+  // Random start k: the draw of restart_seed(seed, k), trained alone from it.
+  for (int k = 1; k <= 2; ++k) {
+    INFO("start " << k);
+    DynamicNetwork alone = small_network();
+    Random draw(restart_seed(o.seed, k));
+    alone.initialize(draw, o.init);
+    TrainOptions ok = o;
+    ok.restarts = 1;
+    ok.seed = restart_seed(o.seed, k);
+    ok.initialize = false;
+    TrainerState sk;
+    CHECK(train_batch(alone, data, ok, sk).best_loss == s.start_losses[k - 1]);
+  }
+  // The configured start alone.
+  DynamicNetwork plain = small_network();
+  TrainOptions o1 = o;
+  o1.restarts = 1;
+  TrainerState s1;
+  const TrainSummary first = train_batch(plain, data, o1, s1);
+  CHECK(restart_seed(o.seed, 1) != restart_seed(o.seed + 1, 1));
+  CHECK(restart_seed(o.seed, 1) != restart_seed(o.seed, 2));
+
+  // The kept parameters are the best of the three, and the network holds them.
+  const double best = std::min({first.best_loss, s.start_losses[0], s.start_losses[1]});
+  CHECK(s.best_loss == best);
+  const DataSplit split = split_data(data, o);
+  CHECK(sequence_loss(net, split.validation, o.warmup, o.horizon) == s.best_loss);
+  if (s.best_start == 0) {
+    CHECK(first.best_loss == best);
+    CHECK(net.parameters() == plain.parameters());
+  } else {
+    CHECK(s.start_losses[static_cast<std::size_t>(s.best_start - 1)] == best);
+  }
+}
+
+TEST_CASE("a run with restarts stopped and resumed equals an uninterrupted one",
+          "[analysis][batch]") {
+  Random random(9);
+  const auto data = anemone::test::simulated_system(random, 2, 500);
+  TrainOptions o = quick_options();
+  o.restarts = 2;
+  DynamicNetwork whole = small_network();
+  TrainerState ws;
+  const TrainSummary ref = train_batch(whole, data, o, ws);
+
+  // Stopped inside the random start: nothing to resume, a rerun starts again.
+  DynamicNetwork a = small_network();
+  TrainerState as;
+  const TrainSummary stopped = train_batch(
+      a, data, o, as, [](const EpochReport& r, const TrainerState&) { return r.start == 0; });
+  CHECK(stopped.status == TrainStatus::Interrupted);
+  CHECK_FALSE(as.started());
+
+  // Stopped in the configured start after epoch 5: its state carries the random start's best.
+  DynamicNetwork b = small_network();
+  TrainerState bs;
+  train_batch(b, data, o, bs, [](const EpochReport& r, const TrainerState&) {
+    return r.start != 0 || r.epoch < 5;
+  });
+  REQUIRE(bs.epoch == 5);
+  DynamicNetwork resumed = small_network();
+  const TrainSummary rs = train_batch(resumed, data, o, bs);
+  CHECK(resumed.parameters() == whole.parameters());
+  CHECK(rs.best_loss == ref.best_loss);
+  CHECK(rs.best_start == ref.best_start);
+  CHECK(rs.start_losses == ref.start_losses);
+}
+
 TEST_CASE("invalid training options are refused with the option's name", "[analysis][batch]") {
   TrainOptions o;
   o.warmup = o.window;

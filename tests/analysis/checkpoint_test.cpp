@@ -65,6 +65,11 @@ Checkpoint full_checkpoint() {
   c.state.best_parameters = c.parameters * 3.0;
   c.state.best_loss = std::numeric_limits<double>::infinity();
   c.state.best_epoch = 2;
+  c.state.best_start = 1;
+  c.state.start_losses = {0.25, std::numeric_limits<double>::quiet_NaN()};
+  c.train_options.min_steps = 3000;
+  c.train_options.patience_steps = 500;
+  c.train_options.restarts = 2;
   random.normal();
   c.state.random_state = random.state();
   c.state.adam.m = Vector::Constant(c.parameters.size(), 0.5);
@@ -100,7 +105,14 @@ void check_equal(const Checkpoint& a, const Checkpoint& b) {
   CHECK(same_bits(a.train_options.lr, b.train_options.lr));
   CHECK(a.online_options.variant == b.online_options.variant);
   CHECK(same_bits(a.online_options.eta, b.online_options.eta));
+  CHECK(a.train_options.min_steps == b.train_options.min_steps);
+  CHECK(a.train_options.patience_steps == b.train_options.patience_steps);
+  CHECK(a.train_options.restarts == b.train_options.restarts);
   CHECK(a.state.epoch == b.state.epoch);
+  CHECK(a.state.best_start == b.state.best_start);
+  REQUIRE(a.state.start_losses.size() == b.state.start_losses.size());
+  for (std::size_t i = 0; i < a.state.start_losses.size(); ++i)
+    CHECK(same_bits(a.state.start_losses[i], b.state.start_losses[i]));
   CHECK(a.state.parameters == b.state.parameters);
   CHECK(a.state.best_parameters == b.state.best_parameters);
   CHECK(same_bits(a.state.best_loss, b.state.best_loss));
@@ -187,20 +199,20 @@ TEST_CASE("a truncated, corrupted, wrong-version or foreign file is refused with
   }
   SECTION("another format version") {
     std::string bad = good;
-    bad.replace(good.find(" 3 "), 3, " 4 ");
+    bad.replace(good.find(" 4 "), 3, " 5 ");
     anemone::test::write_file(path, bad);
-    CHECK_THROWS_WITH(load_checkpoint(path), Catch::Contains("format version 4") &&
-                                                 Catch::Contains("reads versions 1 to 3"));
+    CHECK_THROWS_WITH(load_checkpoint(path), Catch::Contains("format version 5") &&
+                                                 Catch::Contains("reads versions 1 to 4"));
   }
   SECTION("relabelled as an older format version (the header is outside the hash)") {
-    // A version-3 payload read by the rules of versions 1 and 2 is misaligned: a clear error,
+    // A version-4 payload read by the rules of versions 1 to 3 is misaligned: a clear error,
     // and never an allocation larger than the file (the sizes are bounded by the payload).
     for (ArchiveFormat format : {ArchiveFormat::Binary, ArchiveFormat::Text, ArchiveFormat::Xml}) {
       save_checkpoint(path, full_checkpoint(), format);
       const std::string file = anemone::test::read_file(path);
-      for (const char* older : {" 2 ", " 1 "}) {
+      for (const char* older : {" 3 ", " 2 ", " 1 "}) {
         std::string bad = file;
-        bad.replace(file.find(" 3 "), 3, older);
+        bad.replace(file.find(" 4 "), 3, older);
         anemone::test::write_file(path, bad);
         INFO(to_string(format) << " as version" << older);
         CHECK_THROWS_AS(load_checkpoint(path), anemone::Error);

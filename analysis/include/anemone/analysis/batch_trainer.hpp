@@ -75,6 +75,17 @@ InitialState parse_initial_state(std::string_view text);  // "zero" | "observer"
 
 struct TrainOptions {
   int epochs = 300;  // passes over the training windows
+  // Budgets in optimizer steps (Adam: one per batch of windows; L-BFGS: one per iteration),
+  // so that short data gets as much training as long data: the run lasts at least
+  // ceil(min_steps / steps per epoch) epochs and waits at least ceil(patience_steps / steps per
+  // epoch) epochs for an improvement (0: epochs and patience alone). train's `--epochs auto`
+  // and `--patience auto` (docs/engine.md, "Training budget").
+  Index min_steps = 0;
+  Index patience_steps = 0;
+  // Starts trained (docs/engine.md, "Restarts"): the configured start (init_kind) and
+  // restarts - 1 random draws (seeds restart_seed(seed, k)); the parameters with the lowest
+  // validation loss over all of them are kept. 1: the configured start alone.
+  int restarts = 1;
   OptimizerKind optimizer = OptimizerKind::Adam;
   double lr = 0.005;          // Adam step size (L-BFGS: unused, see LbfgsOptions)
   Index window = 1000;        // samples per training window
@@ -123,7 +134,10 @@ struct TrainSummary {
   TrainStatus status = TrainStatus::Completed;
   std::string message;  // one sentence for the user
   int epochs_run = 0;   // total completed epochs (including those before a resume)
-  int best_epoch = 0;   // epoch (1-based) whose parameters the network now holds
+  int best_epoch = 0;   // epoch (1-based) whose parameters the network now holds (0: a start)
+  int best_start = 0;   // the start they came from: 0 the configured one, k random start k
+  std::vector<double> start_losses;  // restarts > 1: the best validation loss of each start
+                                     // (index k), as far as they ran
   double final_train_loss = std::numeric_limits<double>::quiet_NaN();
   double final_val_loss = std::numeric_limits<double>::quiet_NaN();
   double best_loss = std::numeric_limits<double>::quiet_NaN();  // validation loss (train loss
@@ -142,7 +156,9 @@ struct TrainerState {
   Vector best_parameters;
   double best_loss = std::numeric_limits<double>::infinity();
   std::int64_t best_epoch = 0;
-  std::string random_state;  // Random::state()
+  std::int64_t best_start = 0;       // TrainSummary::best_start of best_parameters
+  std::vector<double> start_losses;  // TrainSummary::start_losses of the random starts
+  std::string random_state;          // Random::state()
   AdamState adam;
   LbfgsState lbfgs;
   LearningCurve curve;
@@ -154,6 +170,9 @@ struct TrainerState {
 struct EpochReport {
   int epoch = 0;   // 1-based, just completed
   int epochs = 0;  // planned
+  int start = 0;   // the start being trained (TrainOptions::restarts): 0 the configured one,
+                   // k >= 1 random start k, trained before it
+  int starts = 1;  // TrainOptions::restarts
   double train_loss = 0.0;
   double val_loss = std::numeric_limits<double>::quiet_NaN();
   bool improved = false;
@@ -172,6 +191,10 @@ using EpochCallback = std::function<bool(const EpochReport&, const TrainerState&
 TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& data,
                          const TrainOptions& options, TrainerState& state,
                          const EpochCallback& on_epoch = {});
+
+// The seed of random start k >= 1 of a run seeded with `seed` (TrainOptions::restarts): a mix,
+// so that the starts of runs with neighbouring seeds (train --seeds 1-16) differ.
+std::uint64_t restart_seed(std::uint64_t seed, int k);
 
 // The training/validation split and windows train_batch() uses (exposed for tests and the CLI).
 struct TrainingWindow {

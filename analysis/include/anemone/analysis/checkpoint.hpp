@@ -32,7 +32,9 @@ namespace anemone::analysis {
 // Version 2 added TrainOptions::anchor_stride; version 1 files read with anchor_stride 0 (what
 // they were trained with). Version 3 added the bypass stack (NetworkSpec::bypass) and
 // TrainOptions::init_kind and linear_epochs; older files read with no bypass and a random start.
-constexpr int kCheckpointFormatVersion = 3;
+// Version 4 added the step budgets and restarts (TrainOptions::min_steps, patience_steps,
+// restarts; TrainerState::best_start, start_losses); older files read with none (0, 0, 1).
+constexpr int kCheckpointFormatVersion = 4;
 constexpr int kOldestCheckpointFormatVersion = 1;
 
 enum class ArchiveFormat { Binary, Text, Xml };

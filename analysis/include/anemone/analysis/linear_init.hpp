@@ -45,6 +45,10 @@ void set_bypass(DynamicNetwork& network, const ArxModel& arx);
 // Zeroes the main stack's output layer (W and c), so that the main stack's output is exactly 0.
 void silence_main_stack(DynamicNetwork& network);
 
+// Zeroes the bypass's summing layer, so that the bypass's output is exactly 0 (the held bypass
+// of a random start, and of a linear start without enough data for the ARX fit).
+void silence_bypass(DynamicNetwork& network);
+
 // The bypass alone as a network (its layers as the main stack) and the copy of its parameters
 // to and from the whole network's vector.
 NetworkSpec bypass_only(const NetworkSpec& spec);

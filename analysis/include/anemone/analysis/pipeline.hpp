@@ -92,6 +92,12 @@ using TrainOptionValues = std::map<std::string, std::string>;
 std::string join_option_list(const std::vector<std::string>& items);
 std::vector<std::string> split_option_list(std::string_view text);
 
+// `train --epochs auto` runs at least kAutoMinSteps optimizer steps and `--patience auto`
+// waits at least kAutoPatienceSteps (docs/engine.md, "Training budget"; the step counts of the
+// Cascaded Tanks recipe, bench/cascaded_tanks.sh). Not the defaults: bench/RESULTS.md says why.
+constexpr Index kAutoMinSteps = 3000;
+constexpr Index kAutoPatienceSteps = 500;
+
 // Every option of the table with its value, the given ones canonicalized (numbers as
 // format_double writes them, lists without spaces) and the rest at their defaults, so that two
 // spellings of one configuration resolve to the same text (a sweep trial's key hashes it).
