@@ -76,6 +76,7 @@ void TrainOptions::Validate() const {
   if (min_steps < 0) fail("min_steps must be >= 0 (0: epochs alone)");
   if (patience_steps < 0) fail("patience_steps must be >= 0 (0: patience alone)");
   if (restarts < 1 || restarts > 1000) fail("restarts must be in [1, 1000]");
+  if (val_blocks < 1 || val_blocks > 1000) fail("val_blocks must be in [1, 1000]");
   if (lbfgs.memory < 1) fail("lbfgs memory must be >= 1");
   if (!(adam.beta1 >= 0.0 && adam.beta1 < 1.0 && adam.beta2 >= 0.0 && adam.beta2 < 1.0))
     fail("Adam betas must be in [0, 1)");
@@ -93,25 +94,41 @@ DataSplit split_data(const std::vector<Sequence>& data, const TrainOptions& opti
   DataSplit split;
   Index total = 0;
   for (const Sequence& s : data) total += s.inputs.rows();
-  Index remaining =
+  const Index held =
       static_cast<Index>(std::llround(options.val_fraction * static_cast<double>(total)));
-  // Walk back from the end: whole sequences, then the tail of the one where the split falls.
-  std::vector<Index> head(data.size());
-  for (std::size_t i = 0; i < data.size(); ++i) head[i] = data[i].inputs.rows();
-  std::vector<Sequence> tails;
-  for (std::size_t i = data.size(); i-- > 0 && remaining > 0;) {
-    const Index T = data[i].inputs.rows();
-    const Index take = std::min(T, remaining);
-    head[i] = T - take;
-    remaining -= take;
-    if (take > options.warmup) {
-      tails.push_back({data[i].inputs.bottomRows(take), data[i].outputs.bottomRows(take)});
-    }
+  // The validation blocks on the samples counted over the sequences in order: val_blocks
+  // blocks of held / val_blocks samples (the last one takes the remainder), block b ending at
+  // total (b + 1) / val_blocks, so that the last one is the tail of the data.
+  std::vector<std::pair<Index, Index>> blocks;  // [begin, end) in that count
+  const Index count = held > 0 ? std::max<Index>(1, options.val_blocks) : 0;
+  for (Index b = 0; b < count; ++b) {
+    const Index end = b + 1 == count ? total : total * (b + 1) / count;
+    const Index length = b + 1 == count ? held - (held / count) * (count - 1) : held / count;
+    const Index begin = std::max(end - length, blocks.empty() ? Index{0} : blocks.back().second);
+    blocks.emplace_back(begin, end);
   }
-  split.validation.assign(tails.rbegin(), tails.rend());
-  for (std::size_t i = 0; i < data.size(); ++i) {
-    if (head[i] <= options.warmup) continue;
-    split.train.push_back({data[i].inputs.topRows(head[i]), data[i].outputs.topRows(head[i])});
+  // Each sequence cut at the blocks' edges: training parts and validation parts in order. A
+  // part not longer than the warm-up is dropped (no sample of it would count).
+  Index offset = 0;
+  for (const Sequence& seq : data) {
+    const Index T = seq.inputs.rows();
+    Index at = 0;
+    auto take = [&](Index until, std::vector<Sequence>& parts) {
+      if (until - at > options.warmup) {
+        parts.push_back(
+            {seq.inputs.middleRows(at, until - at), seq.outputs.middleRows(at, until - at)});
+      }
+      at = until;
+    };
+    for (const auto& [begin, end] : blocks) {
+      const Index b = std::clamp(begin - offset, Index{0}, T);
+      const Index e = std::clamp(end - offset, Index{0}, T);
+      if (e <= b) continue;
+      take(b, split.train);
+      take(e, split.validation);
+    }
+    take(T, split.train);
+    offset += T;
   }
   // Windows overlap by the warm-up so each sample after a part's first `warmup` counts once.
   const Index stride = options.window - options.warmup;

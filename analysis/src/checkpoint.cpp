@@ -266,6 +266,7 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
     ar& make_nvp("min_steps", o.min_steps);
     ar& make_nvp("patience_steps", o.patience_steps);
     ar& make_nvp("restarts", o.restarts);
+    ar& make_nvp("val_blocks", o.val_blocks);
   }
   scalar(ar, "adam_lr", o.adam.lr);
   scalar(ar, "adam_beta1", o.adam.beta1);

@@ -252,6 +252,10 @@ const std::vector<OptionDef>& option_defs() {
             Kind::Int),
         def("val-fraction", "FRACTION", format_double(t.val_fraction),
             "Tail of the training data held out for early stopping", Kind::Number),
+        def("val-blocks", "N", int_text(t.val_blocks),
+            "The validation samples (--val-fraction) as N blocks spread over the data, the last "
+            "at its end (1: the tail alone)",
+            Kind::Int),
         def("patience", "EPOCHS|auto", int_text(t.patience),
             "Epochs without improvement before stopping (0: off); auto: " + int_text(t.patience) +
                 " epochs but at least " + int_text(kAutoPatienceSteps) + " optimizer steps",
@@ -521,6 +525,7 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   o.batch_windows = integer("batch-windows");
   o.anchor_stride = integer("anchor-stride");
   o.val_fraction = num("val-fraction");
+  o.val_blocks = integer("val-blocks");
   o.clip_norm = num("clip");
   o.seed = static_cast<std::uint64_t>(*parse_int(v.at("seed")));
   o.init_kind = parse_init_kind(v.at("init"));

@@ -156,6 +156,58 @@ TEST_CASE("validation is the end of the data and windows never cross segments",
       CHECK(counted[p][k] == (k < static_cast<std::size_t>(o.warmup) ? 0 : 1));
 }
 
+TEST_CASE("validation blocks are spread over the data, the last at its end", "[analysis][batch]") {
+  // Segments of 1000, 700 and 300 samples: the count runs 0-999, 1000-1699, 1700-1999. Column
+  // 0 holds the segment, column 1 the sample's index in it.
+  std::vector<Sequence> data(3);
+  const Index lengths[3] = {1000, 700, 300};
+  for (int s = 0; s < 3; ++s) {
+    data[s].inputs = Matrix::Constant(lengths[s], 2, s);
+    data[s].outputs = Matrix::Constant(lengths[s], 2, s);
+    for (Index k = 0; k < lengths[s]; ++k) data[s].inputs(k, 1) = static_cast<double>(k);
+  }
+  TrainOptions o;
+  o.window = 300;
+  o.warmup = 30;
+  o.val_fraction = 0.2;  // 400 samples in 4 blocks of 100 ending at 500, 1000, 1500 and 2000
+  o.val_blocks = 4;
+  const DataSplit split = split_data(data, o);
+  auto first = [](const Sequence& p) {
+    return std::pair<double, double>{p.inputs(0, 0), p.inputs(0, 1)};
+  };
+  REQUIRE(split.validation.size() == 4);
+  CHECK(first(split.validation[0]) == std::pair<double, double>{0, 400});
+  CHECK(first(split.validation[1]) == std::pair<double, double>{0, 900});
+  CHECK(first(split.validation[2]) == std::pair<double, double>{1, 400});
+  CHECK(first(split.validation[3]) == std::pair<double, double>{2, 200});
+  for (const Sequence& v : split.validation) CHECK(v.inputs.rows() == 100);
+  // Training parts: what lies between the blocks, per segment, in order.
+  REQUIRE(split.train.size() == 5);
+  const std::pair<double, double> starts[5] = {{0, 0}, {0, 500}, {1, 0}, {1, 500}, {2, 0}};
+  const Index rows[5] = {400, 400, 400, 200, 200};
+  for (int p = 0; p < 5; ++p) {
+    INFO("training part " << p);
+    CHECK(first(split.train[static_cast<std::size_t>(p)]) == starts[p]);
+    CHECK(split.train[static_cast<std::size_t>(p)].inputs.rows() == rows[p]);
+  }
+  for (const TrainingWindow& w : split.windows)
+    CHECK(w.start + w.length <= split.train[static_cast<std::size_t>(w.sequence)].inputs.rows());
+
+  // One block is the tail, as before; a block whose part is within the warm-up is dropped
+  // from validation and still kept out of training.
+  o.val_blocks = 1;
+  const DataSplit tail = split_data(data, o);
+  REQUIRE(tail.validation.size() == 2);  // segment 1's last 100, all of segment 2
+  CHECK(first(tail.validation[0]) == std::pair<double, double>{1, 600});
+  o.val_fraction = 0.01;  // 20 samples in 2 blocks of 10, within the warm-up of 30
+  o.val_blocks = 2;
+  const DataSplit tiny = split_data(data, o);
+  CHECK(tiny.validation.empty());
+  REQUIRE(tiny.train.size() == 3);
+  CHECK(tiny.train[0].inputs.rows() == 990);
+  CHECK(tiny.train[2].inputs.rows() == 290);
+}
+
 TEST_CASE("a non-finite loss stops training with a clear status", "[analysis][batch]") {
   Random random(4);
   auto data = anemone::test::simulated_system(random, 1, 600);

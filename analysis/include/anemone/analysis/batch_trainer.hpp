@@ -93,7 +93,11 @@ struct TrainOptions {
   Index batch_windows = 8;    // windows per Adam step (0: all); L-BFGS: all
   double clip_norm = 10.0;    // gradient norm clip for Adam (0: off)
   double val_fraction = 0.2;  // tail of the data for validation (0: none)
-  int patience = 40;          // epochs without improvement before stopping (0: off)
+  // The validation samples as val_blocks equal blocks spread over the data (counted over the
+  // sequences in order), the last one at the end; 1: the tail alone. The training parts are
+  // what lies between them (docs/engine.md, Batch trainer).
+  Index val_blocks = 1;
+  int patience = 40;  // epochs without improvement before stopping (0: off)
   std::uint64_t seed = 1;
   int threads = 1;          // worker threads (0: hardware concurrency)
   Index horizon = 0;        // anchored-window loss horizon in samples (0: none)

@@ -33,7 +33,8 @@ namespace anemone::analysis {
 // they were trained with). Version 3 added the bypass stack (NetworkSpec::bypass) and
 // TrainOptions::init_kind and linear_epochs; older files read with no bypass and a random start.
 // Version 4 added the step budgets and restarts (TrainOptions::min_steps, patience_steps,
-// restarts; TrainerState::best_start, start_losses); older files read with none (0, 0, 1).
+// restarts, val_blocks; TrainerState::best_start, start_losses); older files read with none
+// (0, 0, 1, 1).
 constexpr int kCheckpointFormatVersion = 4;
 constexpr int kOldestCheckpointFormatVersion = 1;
 
