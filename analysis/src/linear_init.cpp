@@ -215,10 +215,9 @@ void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& dat
         "--init linear needs the network's linear bypass (train builds it with "
         "--init linear; a --layers spec with its own '+' bypass needs --init random)");
   network.initialize(random, options.init);
-  const DataSplit split = split_data(data, options);
   ArxModel arx;
   try {
-    arx = fit_linear_model(split.train);
+    arx = fit_linear_model(data);
   } catch (const Error&) {
     // Too little data for the ARX grid (segments shorter than its largest lags): no linear
     // model to start from, so the bypass stays silent (its sum layer zero, held by Adam) and the

@@ -130,6 +130,29 @@ TEST_CASE("the bypass set from an ARX fit runs the ARX model, and the layers sta
   CHECK((out - reference).cwiseAbs().maxCoeff() <= 1e-10 * scale);
 }
 
+TEST_CASE("the linear start is the ARX fit of all the training data, as eval's baseline",
+          "[analysis][linear]") {
+  // The validation tail included: the start is the ARX model that eval prints as its baseline
+  // (fitted on every training segment), not one fitted on 80 % of the data.
+  Random random(12);
+  const Matrix u = smooth_inputs(random, 3000, 3);
+  const Matrix y = plant(u, random);
+  const std::vector<Sequence> data{Sequence{u, y}};
+  TrainOptions o;
+  o.linear_epochs = 0;  // the ARX fit as it is
+  o.val_fraction = 0.2;
+  DynamicNetwork net(linear_spec(3, 2, {8}));
+  Random init(3);
+  initialize_linear(net, data, o, init);
+  const Matrix reference = arx_zero_state(fit_linear_model(data), u);
+  const Matrix head_only =
+      arx_zero_state(fit_linear_model(split_data(data, o).train), u);  // what it is not
+  const Matrix out = net.simulate(u);
+  const double scale = reference.cwiseAbs().maxCoeff();
+  CHECK((out - reference).cwiseAbs().maxCoeff() <= 1e-10 * scale);
+  CHECK((out - head_only).cwiseAbs().maxCoeff() > 1e-6 * scale);
+}
+
 TEST_CASE("training from the linear start never ends worse than the linear model",
           "[analysis][linear]") {
   Random random(21);

@@ -28,7 +28,8 @@ namespace anemone::sweeps {
 
 // Bump when a change alters any trial's numbers (the engine, the evaluation, the defaults'
 // meaning), so that old results are never mixed with new ones under one key.
-inline constexpr int kNumericsVersion = 2;  // 2: --init linear, --initial-state observer
+inline constexpr int kNumericsVersion = 3;  // 2: --init linear, --initial-state observer;
+                                            // 3: the linear start from all training data
 
 struct TrialSpec {
   std::string key;
