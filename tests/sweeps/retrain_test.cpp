@@ -28,12 +28,12 @@ an::SequenceSet mission(const std::string& name, std::uint64_t seed) {
   return set;
 }
 
-an::TrainJob job(const std::string& lr = "0.005") {
+an::TrainJob job(const std::string& lr = "0.005", const std::string& epochs = "40") {
   return an::make_train_job({{"inputs", "u1,u2,u3"},
                              {"outputs", "y1,y2"},
                              {"rate", "10"},
                              {"hidden", "4"},
-                             {"epochs", "40"},
+                             {"epochs", epochs},
                              {"window", "100"},
                              {"train-warmup", "10"},
                              {"patience", "0"},
@@ -107,8 +107,10 @@ TEST_CASE("a retraining whose every epoch is worse than the start keeps the pare
   const an::SequenceSet new_data = mission("new", 11);
   an::ModelFile parent = an::new_model(job(), old_data, {"old"}, {"h-old"});
   an::fit_model(parent, old_data);
-  // A step size far too large: every Adam step throws the parameters away from the start.
-  an::ModelFile child = an::new_model(job("1"), new_data, {"new"}, {"h-new"});
+  // A step size far too large: every Adam step throws the parameters away from the start. Three
+  // epochs: over 40 such steps a run can wander back below the start (the clang ASan build's
+  // 30th epoch did), over three it cannot come close (its losses: 32, 1.4, 1.2 against 0.09).
+  an::ModelFile child = an::new_model(job("1", "3"), new_data, {"new"}, {"h-new"});
   an::warm_start(child, parent);
   const double start_val = validation_loss(parent, new_data);
   const an::TrainSummary summary = an::fit_model(child, new_data);
