@@ -159,7 +159,9 @@ std::string codes_text(const std::set<int>& codes) {
   return out.empty() ? "-" : out;
 }
 
-// Waits up to `limit` for `pid`; on time out kills its process group and returns false.
+// Waits up to `limit` for `pid`; on time out prints what of its process group still runs (each
+// process's state and kernel wait channel: which of mpirun and the ranks hung, and where), kills
+// the group and returns false.
 bool wait_for(pid_t pid, int& status, std::chrono::seconds limit) {
   const auto deadline = std::chrono::steady_clock::now() + limit;
   while (std::chrono::steady_clock::now() < deadline) {
@@ -167,6 +169,9 @@ bool wait_for(pid_t pid, int& status, std::chrono::seconds limit) {
     if (r == pid) return true;
     std::this_thread::sleep_for(20ms);
   }
+  const auto ps = run_program({"ps", "-o", "pid,ppid,stat,etime,time,wchan:24,args", "-g",
+                               std::to_string(pid), "--width", "250"});
+  WARN("job " << pid << " still running after " << limit.count() << " s:\n" << ps.out);
   ::kill(-pid, SIGKILL);
   ::waitpid(pid, &status, 0);
   return false;
@@ -453,7 +458,10 @@ TEST_CASE("random SIGKILLs of MPI ranks never lose or duplicate a trial and chan
     }
     const auto killed_at = std::chrono::steady_clock::now();
     if (!ended) ::kill(pid, SIGKILL);
-    if (!ended) REQUIRE(wait_for(job, status, 60s));  // a dead rank ends the whole job
+    if (!ended && !wait_for(job, status, 60s)) {  // a dead rank ends the whole job
+      FAIL("mpirun did not end within 60 s of the kill; its stderr:\n"
+           << anemone::test::read_file(err_path));
+    }
     const std::string err = anemone::test::read_file(err_path);
     INFO(err);
     REQUIRE(WIFEXITED(status));
