@@ -77,6 +77,11 @@ void TrainOptions::Validate() const {
   if (patience_steps < 0) fail("patience_steps must be >= 0 (0: patience alone)");
   if (restarts < 1 || restarts > 1000) fail("restarts must be in [1, 1000]");
   if (val_blocks < 1 || val_blocks > 1000) fail("val_blocks must be in [1, 1000]");
+  if (val_folds < 0 || val_folds == 1 || val_folds > 100)
+    fail("val_folds must be 0 or in [2, 100]");
+  if (val_folds > 0 && (val_fold < 0 || val_fold >= val_folds))
+    fail("val_fold must be in [0, val_folds)");
+  if (cv_folds < 0 || cv_folds == 1 || cv_folds > 100) fail("cv_folds must be 0 or in [2, 100]");
   if (lbfgs.memory < 1) fail("lbfgs memory must be >= 1");
   if (!(adam.beta1 >= 0.0 && adam.beta1 < 1.0 && adam.beta2 >= 0.0 && adam.beta2 < 1.0))
     fail("Adam betas must be in [0, 1)");
@@ -100,12 +105,17 @@ DataSplit split_data(const std::vector<Sequence>& data, const TrainOptions& opti
   // blocks of held / val_blocks samples (the last one takes the remainder), block b ending at
   // total (b + 1) / val_blocks, so that the last one is the tail of the data.
   std::vector<std::pair<Index, Index>> blocks;  // [begin, end) in that count
-  const Index count = held > 0 ? std::max<Index>(1, options.val_blocks) : 0;
-  for (Index b = 0; b < count; ++b) {
-    const Index end = b + 1 == count ? total : total * (b + 1) / count;
-    const Index length = b + 1 == count ? held - (held / count) * (count - 1) : held / count;
-    const Index begin = std::max(end - length, blocks.empty() ? Index{0} : blocks.back().second);
-    blocks.emplace_back(begin, end);
+  if (options.val_folds > 0) {
+    const Index k = options.val_folds, f = options.val_fold;
+    blocks.emplace_back(total * f / k, total * (f + 1) / k);
+  } else {
+    const Index count = held > 0 ? std::max<Index>(1, options.val_blocks) : 0;
+    for (Index b = 0; b < count; ++b) {
+      const Index end = b + 1 == count ? total : total * (b + 1) / count;
+      const Index length = b + 1 == count ? held - (held / count) * (count - 1) : held / count;
+      const Index begin = std::max(end - length, blocks.empty() ? Index{0} : blocks.back().second);
+      blocks.emplace_back(begin, end);
+    }
   }
   // Each sequence cut at the blocks' edges: training parts and validation parts in order. A
   // part not longer than the warm-up is dropped (no sample of it would count).
@@ -260,11 +270,18 @@ double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>&
   return evaluator.sequences(sequences, loss, nullptr);
 }
 
+namespace {
+TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>& data,
+                            const TrainOptions& options, TrainerState& state,
+                            const EpochCallback& on_epoch);
+}  // namespace
+
 TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& data,
                          const TrainOptions& options, TrainerState& state,
                          const EpochCallback& on_epoch) {
   options.Validate();
   check_shapes(network, data);
+  if (options.cv_folds > 1) return train_batch_cv(network, data, options, state, on_epoch);
   using Clock = std::chrono::steady_clock;
   const int threads = detail::resolve_threads(options.threads);
   const DataSplit split = split_data(data, options);
@@ -373,6 +390,7 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   if (score_start) {
     const double start = has_val ? evaluator.sequences(split.validation, options.loss(), nullptr)
                                  : evaluator.windows(split, all, options.loss(), nullptr, nullptr);
+    summary.start_loss = start;
     if (std::isfinite(start) && !(start >= state.best_loss)) {
       state.best_loss = start;
       state.best_parameters = x;
@@ -518,5 +536,118 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   return finish(TrainStatus::Completed,
                 "ran " + std::to_string(state.epoch) + " epochs; best " + best_text());
 }
+
+}  // namespace anemone::analysis
+
+namespace anemone::analysis {
+
+namespace {
+
+// Cross-validated stopping (TrainOptions::cv_folds): the folds, then the chosen epoch count on all
+// the data. The folds are not checkpointed: a resumed run repeats them (the same folds, seeded)
+// and continues its final training from the state.
+TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>& data,
+                            const TrainOptions& options, TrainerState& state,
+                            const EpochCallback& on_epoch) {
+  std::vector<std::vector<double>> curves;  // per fold: validation loss / the start's, epoch 0..
+  std::vector<std::vector<double>> raw;
+  bool starts_scored = true;  // every fold scored its start (a linear or given start)
+  for (int f = 0; f < options.cv_folds; ++f) {
+    DynamicNetwork fold(network.spec());
+    fold.set_parameters(network.parameters());
+    TrainOptions o = options;
+    o.cv_folds = 0;
+    o.val_folds = options.cv_folds;
+    o.val_fold = f;
+    TrainerState s;
+    const TrainSummary r =
+        train_batch(fold, data, o, s, [&](const EpochReport& report, const TrainerState&) {
+          if (!on_epoch) return true;
+          EpochReport relabelled = report;
+          relabelled.fold = f + 1;
+          relabelled.folds = options.cv_folds;
+          return on_epoch(relabelled, TrainerState{});
+        });
+    if (r.status == TrainStatus::Interrupted) {
+      TrainSummary summary;
+      summary.status = TrainStatus::Interrupted;
+      summary.message = "stopped in cross-validation fold " + std::to_string(f + 1) + " of " +
+                        std::to_string(options.cv_folds) + " (the folds start again on resume)";
+      return summary;
+    }
+    // The start's loss, or with a random start the first epoch's, is the fold's reference.
+    std::vector<double> v = r.curve.val;
+    if (std::isfinite(r.start_loss)) v.insert(v.begin(), r.start_loss);
+    starts_scored = starts_scored && std::isfinite(r.start_loss);
+    raw.push_back(v);
+    std::vector<double> relative;
+    const double ref = v.empty() ? 1.0 : v.front();
+    for (double x : v) relative.push_back(std::isfinite(x) && ref > 0 ? x / ref : 1e300);
+    curves.push_back(std::move(relative));
+  }
+  // The epoch count with the lowest mean relative loss; a fold that stopped early keeps its last
+  // value (what it reached, not its best). With a scored start, index 0 is the start.
+  const bool scored = starts_scored;
+  std::size_t longest = 0;
+  for (const auto& c : curves) longest = std::max(longest, c.size());
+  std::size_t best = 0;
+  double best_mean = std::numeric_limits<double>::infinity();
+  for (std::size_t e = 0; e < longest; ++e) {
+    double sum = 0.0;
+    for (const auto& c : curves) sum += c.empty() ? 1e300 : c[std::min(e, c.size() - 1)];
+    const double mean = sum / static_cast<double>(curves.size());
+    if (mean < best_mean) {
+      best_mean = mean;
+      best = e;
+    }
+  }
+  const int chosen = static_cast<int>(scored ? best : best + 1);  // epochs to train
+  // The final run: the start on all the data as without folds (the linear start's refinement
+  // judged by the validation tail, as by default), then `chosen` epochs on all the data without
+  // validation, from that start (a warm start: itself epoch 0).
+  TrainOptions start_options = options;
+  start_options.cv_folds = 0;
+  Random random(options.seed);
+  if (options.init_kind == InitKind::Linear) {
+    initialize_linear(network, data, start_options, random);
+  } else if (options.initialize) {
+    network.initialize(random, options.init);
+  }
+  const Vector start = network.parameters();
+  TrainOptions final_options = start_options;
+  final_options.initialize = false;
+  final_options.restarts = 1;
+  final_options.val_fraction = 0.0;
+  final_options.patience = 0;
+  final_options.patience_steps = 0;
+  final_options.min_steps = 0;
+  final_options.epochs = std::max(chosen, 1);
+  EpochCallback final_callback;
+  if (on_epoch) {
+    final_callback = [&](const EpochReport& report, const TrainerState& s) {
+      EpochReport relabelled = report;
+      relabelled.folds = options.cv_folds;  // fold 0: the final run
+      return on_epoch(relabelled, s);
+    };
+  }
+  TrainSummary summary = train_batch(network, data, final_options, state, final_callback);
+  if (chosen == 0) {
+    // Trained one epoch for the summary's counts; the start is what the folds chose.
+    network.set_parameters(start);
+    state.best_parameters = start;
+    state.best_epoch = 0;
+    summary.best_epoch = 0;
+    summary.message = "cross-validation over " + std::to_string(options.cv_folds) +
+                      " folds kept the start (no epoch count beat it on average)";
+  } else {
+    summary.message = "cross-validation over " + std::to_string(options.cv_folds) +
+                      " folds chose " + std::to_string(chosen) + " epochs; " + summary.message;
+  }
+  summary.cv_epochs = chosen;
+  summary.cv_curves = std::move(raw);
+  return summary;
+}
+
+}  // namespace
 
 }  // namespace anemone::analysis

@@ -268,6 +268,7 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
     ar& make_nvp("restarts", o.restarts);
     ar& make_nvp("val_blocks", o.val_blocks);
   }
+  if (version >= 5) ar& make_nvp("cv_folds", o.cv_folds);
   scalar(ar, "adam_lr", o.adam.lr);
   scalar(ar, "adam_beta1", o.adam.beta1);
   scalar(ar, "adam_beta2", o.adam.beta2);

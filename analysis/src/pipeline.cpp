@@ -256,6 +256,11 @@ const std::vector<OptionDef>& option_defs() {
             "The validation samples (--val-fraction) as N blocks spread over the data, the last "
             "at its end (1: the tail alone)",
             Kind::Int),
+        def("cv-folds", "K", int_text(t.cv_folds),
+            "Batch trainer: choose the number of epochs by K-fold cross-validation on the "
+            "training data (K trainings, each validated on one of K blocks), then train on all "
+            "of it for that many (0: off, the validation tail judges; docs/engine.md)",
+            Kind::Int),
         def("patience", "EPOCHS|auto", int_text(t.patience),
             "Epochs without improvement before stopping (0: off); auto: " + int_text(t.patience) +
                 " epochs but at least " + int_text(kAutoPatienceSteps) + " optimizer steps",
@@ -526,6 +531,7 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   o.anchor_stride = integer("anchor-stride");
   o.val_fraction = num("val-fraction");
   o.val_blocks = integer("val-blocks");
+  o.cv_folds = integer("cv-folds");
   o.clip_norm = num("clip");
   o.seed = static_cast<std::uint64_t>(*parse_int(v.at("seed")));
   o.init_kind = parse_init_kind(v.at("init"));
@@ -673,20 +679,30 @@ nlohmann::json summary_to_json(const TrainSummary& s) {
   for (double v : s.curve.val) curve_val.push_back(num(v));
   nlohmann::json starts = nlohmann::json::array();
   for (double v : s.start_losses) starts.push_back(num(v));
-  return {{"status", to_string(s.status)},
-          {"message", s.message},
-          {"epochs_run", s.epochs_run},
-          {"best_epoch", s.best_epoch},
-          {"best_start", s.best_start},
-          {"start_losses", starts},
-          {"final_train_loss", num(s.final_train_loss)},
-          {"final_val_loss", num(s.final_val_loss)},
-          {"best_loss", num(s.best_loss)},
-          {"seconds", s.seconds},
-          {"train_samples", s.train_samples},
-          {"val_samples", s.val_samples},
-          {"windows", s.windows},
-          {"learning_curve", {{"train", curve_train}, {"val", curve_val}}}};
+  nlohmann::json out = {{"status", to_string(s.status)},
+                        {"message", s.message},
+                        {"epochs_run", s.epochs_run},
+                        {"best_epoch", s.best_epoch},
+                        {"best_start", s.best_start},
+                        {"start_losses", starts},
+                        {"final_train_loss", num(s.final_train_loss)},
+                        {"final_val_loss", num(s.final_val_loss)},
+                        {"best_loss", num(s.best_loss)},
+                        {"seconds", s.seconds},
+                        {"train_samples", s.train_samples},
+                        {"val_samples", s.val_samples},
+                        {"windows", s.windows},
+                        {"learning_curve", {{"train", curve_train}, {"val", curve_val}}}};
+  if (s.cv_epochs >= 0) {
+    nlohmann::json folds = nlohmann::json::array();
+    for (const auto& c : s.cv_curves) {
+      nlohmann::json f = nlohmann::json::array();
+      for (double v : c) f.push_back(num(v));
+      folds.push_back(f);
+    }
+    out["cv"] = {{"epochs", s.cv_epochs}, {"fold_val_curves", folds}};
+  }
+  return out;
 }
 
 TrainSummary fit_model(ModelFile& model, const SequenceSet& data, const TrainCallbacks& callbacks) {

@@ -230,6 +230,9 @@ void run_train(const Context& ctx, const TrainArgs& a) {
           (model.options.restarts > 1 && model.trainer == an::TrainerKind::Batch
                ? ", " + std::to_string(model.options.restarts) + " starts"
                : std::string()) +
+          (model.options.cv_folds > 1 && model.trainer == an::TrainerKind::Batch
+               ? ", epochs chosen over " + std::to_string(model.options.cv_folds) + " folds"
+               : std::string()) +
           ", " +
           (model.trainer == an::TrainerKind::Online
                ? std::string("online")
@@ -268,6 +271,10 @@ void run_train(const Context& ctx, const TrainArgs& a) {
         (tty || ctx.verbose || now - last_line > std::chrono::seconds(5) || r.epoch == r.epochs)) {
       last_line = now;
       std::string line =
+          (r.folds > 1 ? (r.fold > 0 ? "fold " + std::to_string(r.fold) + "/" +
+                                           std::to_string(r.folds) + "  "
+                                     : std::string("final  "))
+                       : std::string()) +
           (r.starts > 1
                ? "start " + std::to_string(r.start + 1) + "/" + std::to_string(r.starts) + "  "
                : std::string()) +
@@ -286,7 +293,9 @@ void run_train(const Context& ctx, const TrainArgs& a) {
 
   // A validation loss that never improved after the first epochs means the model is an early,
   // barely trained network: say so instead of printing a success.
-  if (model.trainer == an::TrainerKind::Batch && summary.best_start > 0) {
+  if (model.trainer == an::TrainerKind::Batch && summary.cv_epochs >= 0) {
+    // The summary's message says what the folds chose; the usual notes judge a validation tail.
+  } else if (model.trainer == an::TrainerKind::Batch && summary.best_start > 0) {
     ctx.log("note: random start " + std::to_string(summary.best_start) + " beat the " +
             std::string(an::to_string(model.options.init_kind)) +
             " start on the validation loss; the model is that network (docs/engine.md, Restarts)");

@@ -208,6 +208,121 @@ TEST_CASE("validation blocks are spread over the data, the last at its end", "[a
   CHECK(tiny.train[2].inputs.rows() == 290);
 }
 
+TEST_CASE("a cross-validation fold validates on its block of the data", "[analysis][batch]") {
+  // Two segments of 600 and 400 samples, counted 0-599 and 600-999; fold 1 of 4 is 250-499,
+  // fold 2 is 500-749 (the end of segment 0 and the start of segment 1).
+  std::vector<Sequence> data(2);
+  const Index lengths[2] = {600, 400};
+  for (int s = 0; s < 2; ++s) {
+    data[s].inputs = Matrix::Constant(lengths[s], 2, s);
+    data[s].outputs = Matrix::Constant(lengths[s], 2, s);
+    for (Index k = 0; k < lengths[s]; ++k) data[s].inputs(k, 1) = static_cast<double>(k);
+  }
+  TrainOptions o;
+  o.window = 200;
+  o.warmup = 20;
+  o.val_folds = 4;
+  o.val_fold = 1;
+  auto first = [](const Sequence& p) {
+    return std::pair<double, double>{p.inputs(0, 0), p.inputs(0, 1)};
+  };
+  const DataSplit one = split_data(data, o);
+  REQUIRE(one.validation.size() == 1);
+  CHECK(first(one.validation[0]) == std::pair<double, double>{0, 250});
+  CHECK(one.validation[0].inputs.rows() == 250);
+  REQUIRE(one.train.size() == 3);
+  CHECK(one.train[0].inputs.rows() == 250);
+  CHECK(first(one.train[1]) == std::pair<double, double>{0, 500});
+  CHECK(one.train[2].inputs.rows() == 400);
+  o.val_fold = 2;
+  const DataSplit two = split_data(data, o);
+  REQUIRE(two.validation.size() == 2);
+  CHECK(first(two.validation[0]) == std::pair<double, double>{0, 500});
+  CHECK(two.validation[0].inputs.rows() == 100);
+  CHECK(first(two.validation[1]) == std::pair<double, double>{1, 0});
+  CHECK(two.validation[1].inputs.rows() == 150);
+  o.val_fold = 4;
+  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("val_fold"));
+  o = TrainOptions{};
+  o.cv_folds = 1;
+  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("cv_folds"));
+}
+
+TEST_CASE("cross-validated stopping trains the epoch count its folds agree on, on all the data",
+          "[analysis][batch]") {
+  Random random(12);
+  const auto data = anemone::test::simulated_system(random, 2, 600);
+  TrainOptions o = quick_options();
+  o.cv_folds = 3;
+  DynamicNetwork net = small_network();
+  TrainerState state;
+  std::vector<int> folds_seen;
+  const TrainSummary s =
+      train_batch(net, data, o, state, [&](const EpochReport& r, const TrainerState& st) {
+        CHECK(st.started() == (r.fold == 0));  // the folds are not checkpointable
+        if (folds_seen.empty() || folds_seen.back() != r.fold) folds_seen.push_back(r.fold);
+        return true;
+      });
+  CHECK(folds_seen == std::vector<int>{1, 2, 3, 0});
+  REQUIRE(s.cv_curves.size() == 3);
+  // Each fold's curve is that fold trained alone (a random start: epochs 1.., no start loss).
+  for (int f = 0; f < 3; ++f) {
+    INFO("fold " << f);
+    DynamicNetwork alone = small_network();
+    TrainOptions of = o;
+    of.cv_folds = 0;
+    of.val_folds = 3;
+    of.val_fold = f;
+    TrainerState sf;
+    CHECK(train_batch(alone, data, of, sf).curve.val == s.cv_curves[static_cast<std::size_t>(f)]);
+  }
+  // The chosen count minimizes the mean over the folds of the loss relative to the fold's first.
+  std::size_t best = 0;
+  double best_mean = std::numeric_limits<double>::infinity();
+  for (std::size_t e = 0; e < s.cv_curves[0].size(); ++e) {
+    double sum = 0.0;
+    for (const auto& c : s.cv_curves) sum += c[e] / c[0];
+    if (sum / 3.0 < best_mean) {
+      best_mean = sum / 3.0;
+      best = e;
+    }
+  }
+  CHECK(s.cv_epochs == static_cast<int>(best) + 1);
+  // Then exactly that many epochs on all the data, without validation, from the seed's draw.
+  CHECK(s.epochs_run == s.cv_epochs);
+  CHECK(s.val_samples == 0);
+  DynamicNetwork final_run = small_network();
+  Random draw(o.seed);
+  final_run.initialize(draw, o.init);
+  TrainOptions of = o;
+  of.cv_folds = 0;
+  of.initialize = false;
+  of.val_fraction = 0.0;
+  of.epochs = s.cv_epochs;
+  TrainerState sf;
+  train_batch(final_run, data, of, sf);
+  CHECK(net.parameters() == final_run.parameters());
+
+  // Stopped in a fold: nothing to resume. Stopped in the final run after its first epoch: the
+  // resumed run repeats the folds and continues the final run to the same parameters.
+  REQUIRE(s.cv_epochs >= 2);
+  DynamicNetwork a = small_network();
+  TrainerState as;
+  CHECK(train_batch(a, data, o, as, [](const EpochReport& r, const TrainerState&) {
+          return r.fold == 0;
+        }).status == TrainStatus::Interrupted);
+  CHECK_FALSE(as.started());
+  DynamicNetwork b = small_network();
+  TrainerState bs;
+  train_batch(b, data, o, bs,
+              [](const EpochReport& r, const TrainerState&) { return r.fold != 0 || r.epoch < 1; });
+  REQUIRE(bs.epoch == 1);
+  DynamicNetwork resumed = small_network();
+  const TrainSummary rs = train_batch(resumed, data, o, bs);
+  CHECK(rs.cv_epochs == s.cv_epochs);
+  CHECK(resumed.parameters() == net.parameters());
+}
+
 TEST_CASE("a non-finite loss stops training with a clear status", "[analysis][batch]") {
   Random random(4);
   auto data = anemone::test::simulated_system(random, 1, 600);

@@ -70,6 +70,7 @@ Checkpoint full_checkpoint() {
   c.train_options.min_steps = 3000;
   c.train_options.patience_steps = 500;
   c.train_options.restarts = 2;
+  c.train_options.cv_folds = 3;
   random.normal();
   c.state.random_state = random.state();
   c.state.adam.m = Vector::Constant(c.parameters.size(), 0.5);
@@ -108,6 +109,7 @@ void check_equal(const Checkpoint& a, const Checkpoint& b) {
   CHECK(a.train_options.min_steps == b.train_options.min_steps);
   CHECK(a.train_options.patience_steps == b.train_options.patience_steps);
   CHECK(a.train_options.restarts == b.train_options.restarts);
+  CHECK(a.train_options.cv_folds == b.train_options.cv_folds);
   CHECK(a.state.epoch == b.state.epoch);
   CHECK(a.state.best_start == b.state.best_start);
   REQUIRE(a.state.start_losses.size() == b.state.start_losses.size());
@@ -197,22 +199,27 @@ TEST_CASE("a truncated, corrupted, wrong-version or foreign file is refused with
       CHECK_THROWS_WITH(load_checkpoint(path), Catch::Contains("corrupted"));
     }
   }
+  const std::string current = " " + std::to_string(kCheckpointFormatVersion) + " ";
   SECTION("another format version") {
+    const std::string newer = std::to_string(kCheckpointFormatVersion + 1);
     std::string bad = good;
-    bad.replace(good.find(" 4 "), 3, " 5 ");
+    bad.replace(good.find(current), current.size(), " " + newer + " ");
     anemone::test::write_file(path, bad);
-    CHECK_THROWS_WITH(load_checkpoint(path), Catch::Contains("format version 5") &&
-                                                 Catch::Contains("reads versions 1 to 4"));
+    CHECK_THROWS_WITH(
+        load_checkpoint(path),
+        Catch::Contains("format version " + newer) &&
+            Catch::Contains("reads versions 1 to " + std::to_string(kCheckpointFormatVersion)));
   }
   SECTION("relabelled as an older format version (the header is outside the hash)") {
-    // A version-4 payload read by the rules of versions 1 to 3 is misaligned: a clear error,
-    // and never an allocation larger than the file (the sizes are bounded by the payload).
+    // A payload of the current version read by the rules of an older one is misaligned: a clear
+    // error, and never an allocation larger than the file (the sizes are bounded by the payload).
     for (ArchiveFormat format : {ArchiveFormat::Binary, ArchiveFormat::Text, ArchiveFormat::Xml}) {
       save_checkpoint(path, full_checkpoint(), format);
       const std::string file = anemone::test::read_file(path);
-      for (const char* older : {" 3 ", " 2 ", " 1 "}) {
+      for (int version = 1; version < kCheckpointFormatVersion; ++version) {
+        const std::string older = " " + std::to_string(version) + " ";
         std::string bad = file;
-        bad.replace(file.find(" 4 "), 3, older);
+        bad.replace(file.find(current), current.size(), older);
         anemone::test::write_file(path, bad);
         INFO(to_string(format) << " as version" << older);
         CHECK_THROWS_AS(load_checkpoint(path), anemone::Error);

@@ -97,6 +97,18 @@ struct TrainOptions {
   // sequences in order), the last one at the end; 1: the tail alone. The training parts are
   // what lies between them (docs/engine.md, Batch trainer).
   Index val_blocks = 1;
+  // The validation samples as fold val_fold of val_folds equal consecutive blocks of the data
+  // (counted over the sequences in order), overriding val_fraction and val_blocks; 0: off. What
+  // cv_folds trains each fold with.
+  Index val_folds = 0;
+  Index val_fold = 0;
+  // The number of epochs chosen by cross-validation on the training data (docs/engine.md,
+  // "Cross-validated stopping"): the network is trained cv_folds times, each time with one of
+  // cv_folds blocks as validation (val_folds), up to the budget above (epochs, min_steps, and
+  // patience, patience_steps on each fold); the epoch count whose validation loss relative to the
+  // fold's start is lowest on average over the folds (0: the start itself) is then trained on
+  // all the data, without validation. 0: off (the validation tail judges each epoch).
+  int cv_folds = 0;
   int patience = 40;  // epochs without improvement before stopping (0: off)
   std::uint64_t seed = 1;
   int threads = 1;          // worker threads (0: hardware concurrency)
@@ -144,8 +156,14 @@ struct TrainSummary {
                                      // (index k), as far as they ran
   double final_train_loss = std::numeric_limits<double>::quiet_NaN();
   double final_val_loss = std::numeric_limits<double>::quiet_NaN();
-  double best_loss = std::numeric_limits<double>::quiet_NaN();  // validation loss (train loss
-                                                                // when there is no validation)
+  double best_loss = std::numeric_limits<double>::quiet_NaN();   // validation loss (train loss
+                                                                 // when there is no validation)
+  double start_loss = std::numeric_limits<double>::quiet_NaN();  // the configured start's (a
+                                                                 // linear or given start)
+  // cv_folds > 0: the epoch count the folds chose and each fold's validation loss per epoch
+  // (index 0: the start), as far as the fold ran.
+  int cv_epochs = -1;
+  std::vector<std::vector<double>> cv_curves;
   LearningCurve curve;
   double seconds = 0.0;     // wall time of all epochs, including before a resume
   Index train_samples = 0;  // counted in the training loss
@@ -177,6 +195,8 @@ struct EpochReport {
   int start = 0;   // the start being trained (TrainOptions::restarts): 0 the configured one,
                    // k >= 1 random start k, trained before it
   int starts = 1;  // TrainOptions::restarts
+  int fold = 0;    // TrainOptions::cv_folds: the fold being trained (1-based), 0 the final run
+  int folds = 0;   // TrainOptions::cv_folds
   double train_loss = 0.0;
   double val_loss = std::numeric_limits<double>::quiet_NaN();
   bool improved = false;
