@@ -8,9 +8,13 @@
 #include <nlohmann/json.hpp>
 
 #include "support.hpp"
+#include "sweep_support.hpp"
 
+using anemone::test::metrics_by_key;
 using anemone::test::run_anemone;
+using anemone::test::run_json;
 using anemone::test::run_program;
+using anemone::test::sweep_results;
 
 namespace {
 
@@ -50,27 +54,6 @@ test = ["approach"]
 )" + extra;
 }
 
-nlohmann::json run_json(const std::vector<std::string>& args) {
-  auto r = run_anemone(args);
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  return nlohmann::json::parse(r.out);
-}
-
-nlohmann::json results(const std::filesystem::path& db, const std::string& id = "") {
-  std::vector<std::string> args = {"--db", db.string(), "sweep", "results", "--json"};
-  if (!id.empty()) args.insert(args.begin() + 4, id);
-  return run_json(args);
-}
-
-std::map<std::string, nlohmann::json> metrics_by_key(const nlohmann::json& results) {
-  std::map<std::string, nlohmann::json> out;
-  for (const auto& t : results["trials"]) {
-    out[t["key"]] = t["state"] == "done" ? t["metrics"] : nlohmann::json(t.value("reason", ""));
-  }
-  return out;
-}
-
 // Every table's rows, as text: what "changes nothing" compares.
 std::string dump(const std::filesystem::path& db) {
   auto r = run_program({"sqlite3", db.string(), ".dump"});
@@ -99,9 +82,9 @@ TEST_CASE("sweep merge adds what is missing, skips what is here, and merging twi
   REQUIRE(m["sources"][0]["sweeps"].size() == 1);
   CHECK(m["sources"][0]["sweeps"][0]["new"] == true);
   // The merged sweep has B's results, and A's own sweep is untouched.
-  CHECK(metrics_by_key(results(a, b_id)) == metrics_by_key(results(b, b_id)));
-  CHECK(results(a, b_id)["state"] == "finished");
-  CHECK(metrics_by_key(results(a, ra["sweep_id"])).size() == 4);
+  CHECK(metrics_by_key(sweep_results(a, b_id)) == metrics_by_key(sweep_results(b, b_id)));
+  CHECK(sweep_results(a, b_id)["state"] == "finished");
+  CHECK(metrics_by_key(sweep_results(a, ra["sweep_id"])).size() == 4);
 
   const std::string before = dump(a);
   const auto again = run_json({"--db", a.string(), "sweep", "merge", b.string(), "--json"});
@@ -142,7 +125,7 @@ TEST_CASE("sweep merge refuses trials of other data and of another kernel build,
   CHECK(why.find("other data") != std::string::npos);
   CHECK(why.find("transit") != std::string::npos);
 
-  const std::string build = results(a)["trials"][0]["kernels"];
+  const std::string build = sweep_results(a)["trials"][0]["kernels"];
   if (build != "avx512") {
     SUCCEED("this CPU runs the generic build only: the kernel refusal cannot be provoked");
     return;
@@ -190,13 +173,13 @@ TEST_CASE(
   CHECK(r["done"] == 2);  // 1 configuration x 1 fold x 2 seeds
   const std::string child_id = r["sweep_id"];
   CHECK(child_id != parent_id);
-  const auto child = results(db, child_id);
+  const auto child = sweep_results(db, child_id);
   CHECK(child["parent"] == parent_id);
   auto text = run_anemone({"--db", db.string(), "sweep", "results", child_id});
   CHECK(text.out.find("retrained from sweep " + parent_id) != std::string::npos);
 
   // The best configuration of the parent is the one retrained.
-  const auto p = results(db, parent_id);
+  const auto p = sweep_results(db, parent_id);
   CHECK(child["ranking"][0]["configuration"] == p["ranking"][0]["configuration"]);
 
   int improved = 0;  // trials whose kept epoch beat the parent's model

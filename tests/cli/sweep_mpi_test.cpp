@@ -21,9 +21,13 @@
 
 #include "anemone/schema/database.hpp"
 #include "support.hpp"
+#include "sweep_support.hpp"
 
+using anemone::test::metrics_by_key;
 using anemone::test::run_anemone;
 using anemone::test::run_program;
+using anemone::test::sweep_results;
+using anemone::test::trial_outcome;
 using namespace std::chrono_literals;
 
 namespace {
@@ -81,25 +85,6 @@ std::vector<std::string> mpirun(int ranks) {
 std::vector<std::string> plus(std::vector<std::string> a, const std::vector<std::string>& b) {
   a.insert(a.end(), b.begin(), b.end());
   return a;
-}
-
-nlohmann::json results(const std::filesystem::path& db) {
-  auto r = run_anemone({"--db", db.string(), "sweep", "results", "--json"});
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  return nlohmann::json::parse(r.out);
-}
-
-// A trial's metrics when done, its reason otherwise.
-nlohmann::json outcome(const nlohmann::json& trial) {
-  return trial["state"] == "done" ? trial["metrics"] : nlohmann::json(trial.value("reason", ""));
-}
-
-// key -> metrics of every done trial; failed trials map to their reason.
-std::map<std::string, nlohmann::json> metrics_by_key(const nlohmann::json& results) {
-  std::map<std::string, nlohmann::json> out;
-  for (const auto& t : results["trials"]) out[t["key"]] = outcome(t);
-  return out;
 }
 
 // The PID of the process whose command line mentions `marker` and whose environment says it is
@@ -191,7 +176,7 @@ TEST_CASE(
       {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "1", "--json"});
   INFO(ref.err);
   REQUIRE(ref.exit_code == 0);
-  const auto reference = metrics_by_key(results(reference_db));
+  const auto reference = metrics_by_key(sweep_results(reference_db));
   REQUIRE(reference.size() == 12);
 
   const auto db = dir / "mpi.db";
@@ -216,7 +201,7 @@ TEST_CASE(
         2 * worker_trials);
   CHECK(j["mpi"]["messages_per_trial"].get<double>() > 0.0);
   CHECK(j["mpi"]["bytes_per_trial"].get<double>() > 0.0);
-  const auto after = results(db);
+  const auto after = sweep_results(db);
   CHECK(metrics_by_key(after) == reference);
   for (const auto& t : after["trials"]) {
     if (t["configuration"]["lr"] == "1e+300") {
@@ -232,7 +217,7 @@ TEST_CASE(
   const auto j2 = nlohmann::json::parse(again.out);
   CHECK(j2["done"] == 6);
   CHECK(j2["mpi"]["trials"] == 0);
-  CHECK(metrics_by_key(results(db)) == reference);
+  CHECK(metrics_by_key(sweep_results(db)) == reference);
 }
 
 TEST_CASE("a killed MPI rank ends the job and the rerun resumes to the uninterrupted results",
@@ -245,7 +230,7 @@ TEST_CASE("a killed MPI rank ends the job and the rerun resumes to the uninterru
       {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "2", "--json"});
   INFO(ref.err);
   REQUIRE(ref.exit_code == 0);
-  const auto reference = metrics_by_key(results(reference_db));
+  const auto reference = metrics_by_key(sweep_results(reference_db));
 
   const auto db = dir / "killed.db";
   const auto command =
@@ -276,7 +261,7 @@ TEST_CASE("a killed MPI rank ends the job and the rerun resumes to the uninterru
   CHECK(WEXITSTATUS(status) != 0);  // mpirun ends the job and says so
   CHECK(err.find("signal 9") != std::string::npos);
 
-  const auto partial = results(db);
+  const auto partial = sweep_results(db);
   std::size_t finished = 0;
   for (const auto& t : partial["trials"]) finished += t["state"] == "done";
   CHECK(finished < 6);
@@ -288,7 +273,7 @@ TEST_CASE("a killed MPI rank ends the job and the rerun resumes to the uninterru
   INFO(resumed.err);
   REQUIRE(resumed.exit_code == 0);
   CHECK(nlohmann::json::parse(resumed.out)["done"] == 6);
-  const auto after = results(db);
+  const auto after = sweep_results(db);
   REQUIRE(after["trials"].size() == 12);
   CHECK(metrics_by_key(after) == reference);
 }
@@ -305,7 +290,7 @@ TEST_CASE(
       {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "1", "--json"});
   INFO(ref.err);
   REQUIRE(ref.exit_code == 0);
-  const auto reference = metrics_by_key(results(reference_db));
+  const auto reference = metrics_by_key(sweep_results(reference_db));
 
   const auto db = dir / "stopped.db";
   const auto command = plus(mpirun(3), {anemone::test::anemone_binary().string(), "--db",
@@ -361,7 +346,7 @@ TEST_CASE(
   INFO(resumed.err);
   REQUIRE(resumed.exit_code == 0);
   CHECK(nlohmann::json::parse(resumed.out)["done"] == 6);
-  CHECK(metrics_by_key(results(db)) == reference);
+  CHECK(metrics_by_key(sweep_results(db)) == reference);
 }
 
 TEST_CASE("a rank running another kernel build is refused at start, naming both builds",
@@ -374,7 +359,7 @@ TEST_CASE("a rank running another kernel build is refused at start, naming both 
   auto probe = run_anemone({"--db", (dir / "probe.db").string(), "sweep", "run", spec.string(),
                             "--workers", "2", "--json"});
   REQUIRE(probe.exit_code == 0);
-  const std::string build = results(dir / "probe.db")["trials"][0]["kernels"];
+  const std::string build = sweep_results(dir / "probe.db")["trials"][0]["kernels"];
   if (build != "avx512") {
     SUCCEED("this CPU runs the generic build only: two builds cannot be mixed here");
     return;
@@ -419,7 +404,7 @@ TEST_CASE("random SIGKILLs of MPI ranks never lose or duplicate a trial and chan
       {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "2", "--json"});
   INFO(ref.err);
   REQUIRE(ref.exit_code == 0);
-  const auto reference = metrics_by_key(results(reference_db));
+  const auto reference = metrics_by_key(sweep_results(reference_db));
   REQUIRE(reference.size() == 12);
 
   auto command = [&](const std::filesystem::path& db, int ranks) {
@@ -495,13 +480,13 @@ TEST_CASE("random SIGKILLs of MPI ranks never lose or duplicate a trial and chan
     const auto status_json = nlohmann::json::parse(st.out);
     CHECK(status_json["abandoned"] == status_json["running"]);
     stale += status_json["abandoned"].get<int>();
-    const auto partial = results(db);
+    const auto partial = sweep_results(db);
     REQUIRE(partial["trials"].size() == 12);
     std::set<std::string> keys;
     for (const auto& t : partial["trials"]) {
       keys.insert(t["key"].get<std::string>());
       if (t["state"] == "done" || t["state"] == "failed") {
-        CHECK(outcome(t) == reference.at(t["key"]));
+        CHECK(trial_outcome(t) == reference.at(t["key"]));
       }
     }
     CHECK(keys.size() == 12);
@@ -517,7 +502,7 @@ TEST_CASE("random SIGKILLs of MPI ranks never lose or duplicate a trial and chan
   REQUIRE(resumed.exit_code == 0);
   CHECK(nlohmann::json::parse(resumed.out)["done"] == 6);
   CHECK(nlohmann::json::parse(resumed.out)["failed"] == 6);
-  const auto after = results(db);
+  const auto after = sweep_results(db);
   REQUIRE(after["trials"].size() == 12);
   CHECK(metrics_by_key(after) == reference);
   std::printf(

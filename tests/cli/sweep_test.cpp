@@ -18,30 +18,17 @@
 
 #include "anemone/schema/database.hpp"
 #include "support.hpp"
+#include "sweep_support.hpp"
 
+using anemone::test::metrics_by_key;
 using anemone::test::run_anemone;
+using anemone::test::sweep_results;
 using namespace std::chrono_literals;
 
 namespace {
 
 std::filesystem::path small_spec() {
   return anemone::test::source_dir() / "sample_missions/sweeps/small.toml";
-}
-
-nlohmann::json results(const std::filesystem::path& db) {
-  auto r = run_anemone({"--db", db.string(), "sweep", "results", "--json"});
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  return nlohmann::json::parse(r.out);
-}
-
-// key -> metrics of every done trial; failed trials map to their reason.
-std::map<std::string, nlohmann::json> metrics_by_key(const nlohmann::json& results) {
-  std::map<std::string, nlohmann::json> out;
-  for (const auto& t : results["trials"]) {
-    out[t["key"]] = t["state"] == "done" ? t["metrics"] : nlohmann::json(t.value("reason", ""));
-  }
-  return out;
 }
 
 // Splits a command line written by train_command (no quoting needed for the sample missions).
@@ -92,7 +79,7 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
   CHECK(summary["failed"] == 0);
   REQUIRE(summary["sweep_id"].is_string());
 
-  const auto j = results(db);
+  const auto j = sweep_results(db);
   REQUIRE(j["trials"].size() == 12);
   for (const auto& t : j["trials"]) {
     CHECK(t["state"] == "done");
@@ -116,7 +103,7 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
   INFO(again.err);
   REQUIRE(again.exit_code == 0);
   CHECK(nlohmann::json::parse(again.out) == summary);
-  CHECK(metrics_by_key(results(db)) == metrics_by_key(j));
+  CHECK(metrics_by_key(sweep_results(db)) == metrics_by_key(j));
 
   auto status = run_anemone({"--db", db.string(), "sweep", "status", "--json"});
   REQUIRE(status.exit_code == 0);
@@ -223,7 +210,7 @@ TEST_CASE(
                           "--workers", "1", "--json"});
   INFO(ref.err);
   REQUIRE(ref.exit_code == 0);
-  const auto reference = metrics_by_key(results(reference_db));
+  const auto reference = metrics_by_key(sweep_results(reference_db));
   REQUIRE(reference.size() == 12);
 
   const auto db = dir / "killed.db";
@@ -271,7 +258,7 @@ TEST_CASE(
   for (int i = 0; i < 500 && state() != 'Z'; ++i) std::this_thread::sleep_for(10ms);
   REQUIRE(state() == 'Z');
 
-  const auto partial = results(db);
+  const auto partial = sweep_results(db);
   std::size_t running = 0, finished = 0;
   for (const auto& t : partial["trials"]) {
     running += t["state"] == "running";
@@ -292,7 +279,7 @@ TEST_CASE(
   INFO(resumed.err);
   REQUIRE(resumed.exit_code == 0);
   CHECK(nlohmann::json::parse(resumed.out)["done"] == 12);
-  const auto after = results(db);
+  const auto after = sweep_results(db);
   REQUIRE(after["trials"].size() == 12);  // none lost, none duplicated
   CHECK(metrics_by_key(after) == reference);
   int status = 0;
@@ -333,7 +320,7 @@ TEST_CASE("random SIGKILLs of a sweep never lose or duplicate a trial and change
       {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "1", "--json"});
   INFO(ref.err);
   REQUIRE(ref.exit_code == 0);
-  const auto reference = metrics_by_key(results(reference_db));
+  const auto reference = metrics_by_key(sweep_results(reference_db));
   REQUIRE(reference.size() == 4);
 
   // When a sweep is done the loop goes on with a new database, so that every kill hits work.
@@ -383,7 +370,7 @@ TEST_CASE("random SIGKILLs of a sweep never lose or duplicate a trial and change
       auto database = anemone::schema::Database::open(db);
       REQUIRE(database.integrity_problems().empty());
     }
-    const auto partial = results(db);
+    const auto partial = sweep_results(db);
     REQUIRE(partial["trials"].size() == 4);
     std::set<std::string> keys;
     for (const auto& t : partial["trials"]) {
@@ -400,7 +387,7 @@ TEST_CASE("random SIGKILLs of a sweep never lose or duplicate a trial and change
   INFO(resumed.err);
   REQUIRE(resumed.exit_code == 0);
   CHECK(nlohmann::json::parse(resumed.out)["done"] == 4);
-  const auto after = results(db);
+  const auto after = sweep_results(db);
   REQUIRE(after["trials"].size() == 4);
   CHECK(metrics_by_key(after) == reference);
   std::printf(
@@ -445,7 +432,7 @@ test = ["approach"]
   const auto summary = nlohmann::json::parse(r.out);
   CHECK(summary["done"] == 1);
   CHECK(summary["failed"] == 1);
-  const auto j = results(db);
+  const auto j = sweep_results(db);
   for (const auto& t : j["trials"]) {
     if (t["configuration"]["lr"] == "1e+300") {
       CHECK(t["state"] == "failed");
@@ -502,7 +489,7 @@ horizons = [5]
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   CHECK(nlohmann::json::parse(r.out)["done"] == 2 * 2 * 2);  // configurations x missions x folds
-  const auto j = results(db);
+  const auto j = sweep_results(db);
   REQUIRE(j["transfer"].size() == 2);
   for (const auto& row : j["transfer"]) {
     for (const char* m : {"transit", "approach"}) CHECK(row["scores"][m].get<double>() > 0);
@@ -580,7 +567,7 @@ TEST_CASE("an edited spec is a new sweep that reuses every trial already done", 
   INFO(first.err);
   REQUIRE(first.exit_code == 0);
   CHECK(count(first.err, "done ") == 4);
-  const auto before = metrics_by_key(results(db));
+  const auto before = metrics_by_key(sweep_results(db));
   anemone::test::write_file(dir / "b.toml", fast_spec("seeds = [1, 2, 3]\n"));
   auto second =
       run_anemone({"--db", db.string(), "sweep", "run", (dir / "b.toml").string(), "--json"});
@@ -590,7 +577,7 @@ TEST_CASE("an edited spec is a new sweep that reuses every trial already done", 
   CHECK(j["sweep_id"] != nlohmann::json::parse(first.out)["sweep_id"]);
   CHECK(j["done"] == 6);
   CHECK(count(second.err, "done ") == 2);  // only the two seed-3 trials trained
-  const auto after = metrics_by_key(results(db));
+  const auto after = metrics_by_key(sweep_results(db));
   for (const auto& [key, metrics] : before) CHECK(after.at(key) == metrics);
   auto list = run_anemone({"--db", db.string(), "sweep", "list", "--json"});
   CHECK(nlohmann::json::parse(list.out)["sweeps"].size() == 2);
@@ -602,7 +589,7 @@ TEST_CASE("a sweep refuses results of another kernel build", "[cli][sweep]") {
   anemone::test::write_file(dir / "a.toml", fast_spec(""));
   auto first = run_anemone({"--db", db.string(), "sweep", "run", (dir / "a.toml").string()});
   REQUIRE(first.exit_code == 0);
-  const auto j = results(db);
+  const auto j = sweep_results(db);
   const std::string build = j["trials"][0]["kernels"];
   // The other build than the one that ran (generic when AVX-512 ran; on a machine without
   // AVX-512 both runs are generic and the refusal cannot be provoked).
