@@ -615,7 +615,8 @@ TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>
   }
   const Vector start = network.parameters();
   TrainOptions final_options = start_options;
-  final_options.initialize = false;
+  final_options.initialize = false;  // a warm start from `start`: not initialized again
+  final_options.init_kind = InitKind::Random;
   final_options.restarts = 1;
   final_options.val_fraction = 0.0;
   final_options.patience = 0;

@@ -282,3 +282,66 @@ TEST_CASE("too little data for the ARX fit leaves the bypass silent and the laye
   CHECK(net.layers()[static_cast<std::size_t>(net.bypass_begin() - 1)].W.cwiseAbs().maxCoeff() >
         0.0);
 }
+
+TEST_CASE(
+    "cross-validated stopping: each fold's linear start never sees its block, the final run "
+    "starts from the linear start on all the data",
+    "[analysis][linear]") {
+  Random random(6);
+  const Matrix u = smooth_inputs(random, 3000, 3);
+  const std::vector<Sequence> data = {{u, plant(u, random)}};
+  TrainOptions options;
+  options.init_kind = InitKind::Linear;
+  options.initial_state = InitialState::Observer;
+  options.window = 200;
+  options.warmup = 20;
+  options.batch_windows = 4;
+  options.epochs = 15;
+  options.lr = 0.01;
+  options.patience = 0;
+  options.linear_epochs = 200;
+  options.seed = 3;
+  TrainOptions cv = options;
+  cv.cv_folds = 3;
+  DynamicNetwork net(linear_spec(3, 2, {4}));
+  TrainerState state;
+  const TrainSummary s = train_batch(net, data, cv, state);
+  REQUIRE(s.cv_curves.size() == 3);
+  REQUIRE(s.cv_epochs > 0);  // the final run trains (the case that needs its start right)
+
+  // Fold f's start: the ARX fit on the fold's training parts (then refined on them), scored on
+  // block f; the curve's first entry is that loss.
+  for (int f = 0; f < 3; ++f) {
+    INFO("fold " << f);
+    TrainOptions fold = options;
+    fold.val_folds = 3;
+    fold.val_fold = f;
+    DynamicNetwork start(linear_spec(3, 2, {4}));
+    Random draw(options.seed);
+    initialize_linear(start, data, fold, draw);
+    const DataSplit split = split_data(data, fold);
+    const double loss = sequence_loss(start, split.validation, fold.loss(), 1, fold.initial_state);
+    CHECK(s.cv_curves[static_cast<std::size_t>(f)].front() == loss);
+  }
+
+  // The final run: the linear start of a run without folds, then cv_epochs epochs on all the
+  // data without validation.
+  DynamicNetwork expected(linear_spec(3, 2, {4}));
+  Random draw(options.seed);
+  initialize_linear(expected, data, options, draw);
+  // (Not the start refined without validation, which on these data is another one.)
+  DynamicNetwork unvalidated(linear_spec(3, 2, {4}));
+  TrainOptions no_val = options;
+  no_val.val_fraction = 0.0;
+  Random draw2(options.seed);
+  initialize_linear(unvalidated, data, no_val, draw2);
+  REQUIRE(unvalidated.parameters() != expected.parameters());
+  TrainOptions warm = options;
+  warm.init_kind = InitKind::Random;
+  warm.initialize = false;
+  warm.val_fraction = 0.0;
+  warm.epochs = s.cv_epochs;
+  TrainerState ws;
+  train_batch(expected, data, warm, ws);
+  CHECK(net.parameters() == expected.parameters());
+}
