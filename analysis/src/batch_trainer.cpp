@@ -81,7 +81,8 @@ void TrainOptions::Validate() const {
     fail("val_folds must be 0 or in [2, 100]");
   if (val_folds > 0 && (val_fold < 0 || val_fold >= val_folds))
     fail("val_fold must be in [0, val_folds)");
-  if (cv_folds < 0 || cv_folds == 1 || cv_folds > 100) fail("cv_folds must be 0 or in [2, 100]");
+  if (cv_folds < kCvAuto || cv_folds == 1 || cv_folds > 100)
+    fail("cv_folds must be 0, auto or in [2, 100]");
   if (lbfgs.memory < 1) fail("lbfgs memory must be >= 1");
   if (!(adam.beta1 >= 0.0 && adam.beta1 < 1.0 && adam.beta2 >= 0.0 && adam.beta2 < 1.0))
     fail("Adam betas must be in [0, 1)");
@@ -270,6 +271,17 @@ double sequence_loss(const DynamicNetwork& network, const std::vector<Sequence>&
   return evaluator.sequences(sequences, loss, nullptr);
 }
 
+int auto_cv_folds(const std::vector<Sequence>& data, const TrainOptions& options) {
+  if (options.init_kind != InitKind::Linear || !options.initialize ||
+      options.optimizer != OptimizerKind::Adam)
+    return 0;
+  TrainOptions plain = options;
+  plain.cv_folds = 0;
+  const auto windows = static_cast<Index>(split_data(data, plain).windows.size());
+  const bool one_step = options.batch_windows == 0 || windows <= options.batch_windows;
+  return windows > 0 && one_step ? kAutoCvFolds : 0;
+}
+
 namespace {
 TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>& data,
                             const TrainOptions& options, TrainerState& state,
@@ -281,6 +293,11 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
                          const EpochCallback& on_epoch) {
   options.Validate();
   check_shapes(network, data);
+  if (options.cv_folds == TrainOptions::kCvAuto) {
+    TrainOptions resolved = options;
+    resolved.cv_folds = auto_cv_folds(data, options);
+    return train_batch(network, data, resolved, state, on_epoch);
+  }
   if (options.cv_folds > 1) return train_batch_cv(network, data, options, state, on_epoch);
   using Clock = std::chrono::steady_clock;
   const int threads = detail::resolve_threads(options.threads);

@@ -256,11 +256,14 @@ const std::vector<OptionDef>& option_defs() {
             "The validation samples (--val-fraction) as N blocks spread over the data, the last "
             "at its end (1: the tail alone)",
             Kind::Int),
-        def("cv-folds", "K", int_text(t.cv_folds),
+        def("cv-folds", "K|auto", "auto",
             "Batch trainer: choose the number of epochs by K-fold cross-validation on the "
             "training data (K trainings, each validated on one of K blocks), then train on all "
-            "of it for that many (0: off, the validation tail judges; docs/engine.md)",
-            Kind::Int),
+            "of it for that many (0: off, the validation tail judges); auto: " +
+                int_text(kAutoCvFolds) +
+                " folds when an epoch is one Adam step (the training windows fit in one batch) "
+                "from the linear start, else off (docs/engine.md)",
+            Kind::IntOrAuto),
         def("patience", "EPOCHS|auto", int_text(t.patience),
             "Epochs without improvement before stopping (0: off); auto: " + int_text(t.patience) +
                 " epochs but at least " + int_text(kAutoPatienceSteps) + " optimizer steps",
@@ -531,7 +534,7 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   o.anchor_stride = integer("anchor-stride");
   o.val_fraction = num("val-fraction");
   o.val_blocks = integer("val-blocks");
-  o.cv_folds = integer("cv-folds");
+  o.cv_folds = v.at("cv-folds") == "auto" ? TrainOptions::kCvAuto : integer("cv-folds");
   o.clip_norm = num("clip");
   o.seed = static_cast<std::uint64_t>(*parse_int(v.at("seed")));
   o.init_kind = parse_init_kind(v.at("init"));

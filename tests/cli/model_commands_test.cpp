@@ -1,4 +1,5 @@
 // train, eval, predict and model through the real binary on a simulated mission.
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -61,8 +62,17 @@ TEST_CASE("train writes a model that eval measures beside the baselines", "[cli]
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   auto summary = nlohmann::json::parse(r.out);
-  CHECK(summary["epochs_run"] == 8);
-  CHECK(summary["learning_curve"]["train"].size() == 8);
+  // 599 samples are one batch of windows: the default (--cv-folds auto) picks the epoch count
+  // over 3 folds of up to 8 epochs each (their curves: the start, then every epoch), then trains
+  // that many on all the data.
+  REQUIRE(summary.contains("cv"));
+  REQUIRE(summary["cv"]["fold_val_curves"].size() == 3);
+  for (const auto& c : summary["cv"]["fold_val_curves"]) CHECK(c.size() == 9);
+  const int chosen = summary["cv"]["epochs"];
+  CHECK(chosen >= 0);
+  CHECK(chosen <= 8);
+  CHECK(summary["epochs_run"] == std::max(chosen, 1));
+  CHECK(summary["learning_curve"]["train"].size() == summary["epochs_run"]);
   CHECK(summary["max_pole"].get<double>() < 1.0);
 
   auto e = run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
@@ -319,7 +329,7 @@ TEST_CASE(
     "[cli][model]") {
   auto& f = fixture();
   auto model = (f.dir / "named.model").string();
-  auto r = f.train(model, "2", {"--horizon", "5"});
+  auto r = f.train(model, "2", {"--horizon", "5", "--cv-folds", "0"});  // the tail judges
   REQUIRE(r.exit_code == 0);
   CHECK(r.out.find("validation loss") != std::string::npos);
   CHECK(r.out.find(" s;") != std::string::npos);  // "0.05 s;", not "0 s;"

@@ -73,6 +73,9 @@ enum class InitialState { Zero, Observer };
 std::string_view to_string(InitialState kind);
 InitialState parse_initial_state(std::string_view text);  // "zero" | "observer"
 
+// The folds of TrainOptions::kCvAuto (chosen on the SISO systems, bench/RESULTS.md).
+inline constexpr int kAutoCvFolds = 3;
+
 struct TrainOptions {
   int epochs = 300;  // passes over the training windows
   // Budgets in optimizer steps (Adam: one per batch of windows; L-BFGS: one per iteration),
@@ -108,6 +111,10 @@ struct TrainOptions {
   // patience, patience_steps on each fold); the epoch count whose validation loss relative to the
   // fold's start is lowest on average over the folds (0: the start itself) is then trained on
   // all the data, without validation. 0: off (the validation tail judges each epoch).
+  // kCvAuto: kAutoCvFolds folds when every epoch is one Adam step (the training windows of the
+  // usual split fit in one batch) and the start is the linear start drawn here (not a warm
+  // start, whose promise is to end no worse than it on the validation tail); else off.
+  static constexpr int kCvAuto = -1;
   int cv_folds = 0;
   int patience = 40;  // epochs without improvement before stopping (0: off)
   std::uint64_t seed = 1;
@@ -232,6 +239,8 @@ struct DataSplit {
   std::vector<TrainingWindow> windows;  // over `train`
 };
 DataSplit split_data(const std::vector<Sequence>& data, const TrainOptions& options);
+// What TrainOptions::kCvAuto resolves to on `data`: kAutoCvFolds or 0.
+int auto_cv_folds(const std::vector<Sequence>& data, const TrainOptions& options);
 
 // Mean squared error (as train_batch reports it) of the network's free run over `sequences`,
 // each from a zero state, with `warmup` and `horizon` as in LossSpec. NaN when nothing counts.
