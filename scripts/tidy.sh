@@ -23,12 +23,12 @@ trap 'rm -f "$log"' EXIT
 # (HeaderFilterRegex in .clang-tidy).
 printf '%s\0' "${files[@]}" |
   xargs -0 -n 1 -P "$(nproc)" "$tidy" -p "$build_dir" --quiet 2>/dev/null >"$log" || true
-warnings="$(grep -E '^[^ ].*: warning: ' "$log" | sort -u)"
+warnings="$(grep -E '^[^ ].*: warning: ' "$log" | sort -u || true)"
 if [[ -z "$warnings" ]]; then
   echo "tidy: ${#files[@]} files, no warnings"
   exit 0
 fi
 cat "$log"
 echo "tidy: ${#files[@]} files, $(wc -l <<<"$warnings") warnings:"
-grep -oE '\[[a-z0-9.,-]+\]$' <<<"$warnings" | sort | uniq -c | sort -rn
+grep -oE '\[[a-zA-Z0-9.,-]+\]$' <<<"$warnings" | sort | uniq -c | sort -rn
 exit 1
