@@ -6,6 +6,9 @@
 #include "anemone/schema/error.hpp"
 #include "commands.hpp"
 
+// Before the try below only the options are declared, which CLI11 refuses (throws) only for a
+// programming error such as a duplicate name: std::terminate is the right end then.
+// NOLINTNEXTLINE(bugprone-exception-escape)
 int main(int argc, char** argv) {
   // Keep freed memory for reuse instead of returning it to the kernel: the regressions of the
   // ARX baselines and the trainer's buffers allocate and free matrices of a megabyte and more

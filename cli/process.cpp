@@ -31,6 +31,7 @@ ChildProcess::ChildProcess(const std::vector<std::string>& args, const std::stri
     if (in >= 0) ::dup2(in, 0);
     std::vector<std::string> storage = args;
     std::vector<char*> argv;
+    argv.reserve(storage.size() + 1);
     for (auto& s : storage) argv.push_back(s.data());
     argv.push_back(nullptr);
     ::execv(argv[0], argv.data());

@@ -90,9 +90,10 @@ void bench_train(Context& ctx, const BenchTrainArgs& a) {
         min_epoch = std::min(min_epoch, r.seconds);
         return true;
       });
-  if (summary.status != an::TrainStatus::Completed)
+  if (summary.status != an::TrainStatus::Completed) {
     throw Error("bench train: training ended early (" + std::string(an::to_string(summary.status)) +
                 "): " + summary.message);
+  }
 
   const double seconds = summary.seconds;
   const double per_epoch = seconds / summary.epochs_run;

@@ -26,6 +26,7 @@ std::string fixed(double v, int digits) { return format_fixed(v, digits); }
 
 std::vector<an::TimeRange> parse_exclusions(const std::vector<std::string>& items) {
   std::vector<an::TimeRange> out;
+  out.reserve(items.size());
   for (const auto& item : items) out.push_back(an::parse_time_range(item));
   return out;
 }
@@ -441,6 +442,7 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
   // Each member's output once: the ensemble is their mean (as model_output averages them), and
   // with several members each one is also evaluated alone, for the spread.
   std::vector<std::vector<an::Matrix>> outputs;
+  outputs.reserve(models.size());
   for (const auto& m : models)
     outputs.push_back(an::model_output({m}, data, mode, online, a.warmup));
   const double horizon_s = an::parse_horizon(a.horizon);

@@ -60,6 +60,7 @@ void run_sweep_report(const Context& ctx, const ReportArgs& a,
   const reports::LoadedSweepReport loaded = reports::load_sweep_report(db, request);
   reports::write_report(reports::build_sweep_report(loaded.input, loaded.options), a.out, formats);
   std::vector<std::string> names;
+  names.reserve(formats.size());
   for (auto f : formats) names.push_back(reports::to_string(f));
   ctx.log("report: " + join(names, ", ") + " of sweep " + loaded.input.provenance.sweep_id + " (" +
           std::to_string(loaded.input.trials.size()) + " done trials) in " + a.out);
@@ -91,6 +92,7 @@ void run_report(const Context& ctx, const ReportArgs& a) {
   const reports::ModelReportInput input = reports::load_model_report(store, request);
   reports::write_report(reports::build_model_report(input), a.out, formats);
   std::vector<std::string> names;
+  names.reserve(formats.size());
   for (auto f : formats) names.push_back(reports::to_string(f));
   ctx.log("report: " + join(names, ", ") + " of " + input.model + " on " + a.mission + " in " +
           a.out);

@@ -486,6 +486,7 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
     baselines_json.push_back({{"fold", fold}, {"baselines", b}});
 
   // Configurations ranked by the mean over their done trials of rank_by (the mean over outputs).
+  // NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
   struct Row {
     std::string label;
     nlohmann::json configuration;
@@ -522,6 +523,7 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
     return v.empty() ? std::nan("") : s / static_cast<double>(v.size());
   };
   std::vector<const Row*> ranked;
+  ranked.reserve(order.size());
   for (const auto& k : order) ranked.push_back(&rows[k]);
   std::stable_sort(ranked.begin(), ranked.end(), [&](const Row* x, const Row* y) {
     const double mx = mean(x->values), my = mean(y->values);

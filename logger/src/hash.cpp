@@ -39,7 +39,7 @@ std::string Sha256::hex() {
   EVP_DigestFinal_ex(state_->ctx, digest, &size);
   static const char* kHex = "0123456789abcdef";
   std::string out;
-  out.reserve(2 * size);
+  out.reserve(2 * static_cast<std::size_t>(size));
   for (unsigned int i = 0; i < size; ++i) {
     out.push_back(kHex[digest[i] >> 4]);
     out.push_back(kHex[digest[i] & 15]);

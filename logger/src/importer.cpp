@@ -366,16 +366,11 @@ void check_against_mission(MissionStore& store, const MissionInfo& mission, cons
                   std::to_string(*pid) + "); import into it after the recording ends");
     }
   }
-  std::vector<ImportRecord> earlier;
-  bool loaded = false;
   for (const SourceFile& f : files) {
     if (!store.has_import(mission.id, f.sha256)) continue;
-    if (!loaded) {
-      earlier = store.imports(mission.id);
-      loaded = true;
-    }
+    // The first file already imported ends the check: the mission's imports are read only then.
     std::string as;
-    for (const auto& r : earlier) {
+    for (const auto& r : store.imports(mission.id)) {
       if (r.sha256 == f.sha256) as = r.file_name;
     }
     throw Error(f.display + " is already imported into mission '" + mission.meta.name + "' (as " +
@@ -489,14 +484,18 @@ std::vector<std::string> resolve_files(const fs::path& dir, const StreamMapping&
         if (!entry.is_regular_file(ec)) continue;
         const std::string name = entry.path().filename().string();
         if (::fnmatch(name_pattern.c_str(), name.c_str(), FNM_PERIOD) == 0) {
-          matches.push_back(sub.empty() ? name : sub + "/" + name);
+          std::string match = sub;
+          if (!match.empty()) match += '/';
+          matches.push_back(match + name);
         }
       }
     }
     if (matches.empty()) {
+      // NOLINTBEGIN(performance-inefficient-string-concatenation): error message, built once
       throw Error(mapping + ": stream '" + stream.name + "': no file in " + folder.string() +
                   " matches \"" + name_pattern + "\"" +
                   (fs::is_directory(folder, ec) ? "" : " (no such directory)"));
+      // NOLINTEND(performance-inefficient-string-concatenation)
     }
     std::sort(matches.begin(), matches.end(),
               [](const std::string& a, const std::string& b) { return natural_less(a, b); });

@@ -107,9 +107,11 @@ Recorder::Recorder(schema::Database& db, const VehicleConfig& config, RecorderOp
       want_names += (want_names.empty() ? "" : ", ") + c.spec.name;
     }
     if (have_names != want_names) {
+      // NOLINTBEGIN(performance-inefficient-string-concatenation): error message, built once
       throw Error("cannot append to mission '" + mission_.meta.name + "': its stream '" +
                   want.name + "' has channels (" + have_names + ") but the vehicle config " +
                   "declares (" + want_names + ")");
+      // NOLINTEND(performance-inefficient-string-concatenation)
     }
     if (have->spec.has_source_time != want.has_source_time) {
       throw Error("cannot append to mission '" + mission_.meta.name + "': its stream '" +

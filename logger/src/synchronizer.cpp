@@ -256,7 +256,9 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
   for (const auto& [name, clock] : options.clocks) {
     const StreamInfo& s = find_stream(name);
     if (clock == Clock::Source && !s.spec.has_source_time) {
+      // NOLINTBEGIN(performance-inefficient-string-concatenation): error message, built once
       throw Error("stream '" + name + "' has no source time; use --clock " + name + "=receive");
+      // NOLINTEND(performance-inefficient-string-concatenation)
     }
   }
   for (const auto& entry : options.offsets_s) find_stream(entry.first);
@@ -531,7 +533,9 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
     auto it = std::find_if(ds.channels.begin(), ds.channels.end(),
                            [&](const DatasetChannel& c) { return c.name == base; });
     if (it == ds.channels.end()) {
+      // NOLINTBEGIN(performance-inefficient-string-concatenation): error message, built once
       throw Error("cannot derive '" + d + "': channel '" + base + "' is not in the dataset");
+      // NOLINTEND(performance-inefficient-string-concatenation)
     }
     for (const auto& c : ds.channels) {
       if (c.name == d) throw Error("derived channel '" + d + "' is requested twice or exists");

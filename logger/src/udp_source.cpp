@@ -58,7 +58,7 @@ speed_t baud_constant(int baud) {
   }
 }
 
-constexpr std::size_t kReadChunk = 64 * 1024;
+constexpr std::size_t kReadChunk = std::size_t{64} * 1024;
 
 }  // namespace
 

@@ -66,6 +66,8 @@ Ticks linear_ticks(double lo, double hi, int target) {
   ticks.lo = first * step;
   ticks.hi = last * step;
   const int digits = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
+  // k takes whole values only (first and last are floor and ceil), which a double adds exactly.
+  // NOLINTNEXTLINE(clang-analyzer-security.FloatLoopCounter)
   for (double k = first; k <= last + 0.5; k += 1.0) {
     double v = k * step;
     if (std::abs(v) < step * 1e-9) v = 0.0;  // never "-0.0"
@@ -97,7 +99,7 @@ Ticks log_ticks(double lo, double hi) {
   return ticks;
 }
 
-Ticks axis_ticks(const Axis& axis, std::vector<double> data, int target) {
+Ticks axis_ticks(const Axis& axis, const std::vector<double>& data, int target) {
   double lo = std::numeric_limits<double>::infinity();
   double hi = -lo;
   for (double v : data) {

@@ -27,7 +27,7 @@ void write_table(std::ostream& out, const Table& table) {
       const Cell& cell = row.at(c);
       std::string text = escape_markdown(format_cell(cell));
       if (cell.flagged) text += " \u2020";
-      if (cell.bold && !text.empty()) text = "**" + text + "**";
+      if (cell.bold && !text.empty()) text.insert(0, "**").append("**");
       out << ' ' << text << " |";
     }
     out << '\n';

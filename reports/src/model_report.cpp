@@ -25,16 +25,19 @@ void validate(const ModelReportInput& input) {
     const auto& seg = input.segments[s];
     const auto n = static_cast<Eigen::Index>(seg.time_s.size());
     const std::string where = "segment " + format_int(static_cast<std::int64_t>(s));
-    if (seg.inputs.rows() != n || seg.measured.rows() != n || seg.model.rows() != n)
+    if (seg.inputs.rows() != n || seg.measured.rows() != n || seg.model.rows() != n) {
       throw Error(where + ": inputs, measured and model outputs need one row per time sample (" +
                   format_int(n) + ")");
-    if (seg.inputs.cols() != static_cast<Eigen::Index>(input.inputs.size()))
+    }
+    if (seg.inputs.cols() != static_cast<Eigen::Index>(input.inputs.size())) {
       throw Error(where + ": " + format_int(seg.inputs.cols()) + " input columns, expected " +
                   format_int(static_cast<std::int64_t>(input.inputs.size())));
+    }
     if (seg.measured.cols() != static_cast<Eigen::Index>(input.outputs.size()) ||
-        seg.model.cols() != static_cast<Eigen::Index>(input.outputs.size()))
+        seg.model.cols() != static_cast<Eigen::Index>(input.outputs.size())) {
       throw Error(where + ": output columns differ from the " +
                   format_int(static_cast<std::int64_t>(input.outputs.size())) + " outputs");
+    }
   }
 }
 
@@ -204,9 +207,10 @@ Table metrics_table(const ModelReportInput& input, const analysis::EvaluationRep
   }
   if (!report.arx_orders.empty()) {
     std::string orders;
-    for (std::size_t i = 0; i < report.arx_orders.size() && i < report.outputs.size(); ++i)
+    for (std::size_t i = 0; i < report.arx_orders.size() && i < report.outputs.size(); ++i) {
       orders += (orders.empty() ? "" : "; ") + report.outputs[i].channel.name + ": " +
                 report.arx_orders[i];
+    }
     table.notes.push_back("ARX orders (AIC): " + orders + ".");
   }
   return table;
@@ -245,7 +249,8 @@ Figure residual_figure(const ModelReportInput& input, const analysis::Evaluation
       const std::string input_name = j < report.input_names.size() ? report.input_names[j]
                                      : j < input.inputs.size()     ? input.inputs[j].name
                                                                    : "input";
-      cross.title = name + " \u00d7 " + input_name;
+      cross.title = name + " \u00d7 ";
+      cross.title += input_name;
       const double max_lag = test.cross[j].lags.empty() ? 1.0 : test.cross[j].lags.back();
       cross.x = {"lag", "samples", false, -max_lag, max_lag};
       cross.y = {"correlation", "", false, {}, {}};

@@ -41,8 +41,10 @@ void ensure_qt() {
   // Deliberately never deleted: it must outlive every QFont and QImage the program makes, and
   // destroying it during static destruction races Qt's own global objects.
   previous_handler = qInstallMessageHandler(quiet_handler);
+  // NOLINTBEGIN(clang-analyzer-cplusplus.NewDeleteLeaks): the leak is deliberate, see above
   new QGuiApplication(argc, argv);
   std::setlocale(LC_ALL, saved.c_str());
+  // NOLINTEND(clang-analyzer-cplusplus.NewDeleteLeaks)
 }
 
 }  // namespace anemone::reports

@@ -26,8 +26,10 @@ Figure dataset_figure(const logger::Dataset& dataset, const std::vector<std::str
       if (found == dataset.channels.size()) {
         std::string list;
         for (const auto& ch : dataset.channels) list += (list.empty() ? "" : ", ") + ch.name;
+        // NOLINTBEGIN(performance-inefficient-string-concatenation): error message, built once
         throw Error("no channel '" + name + "' in dataset " + dataset.hash.substr(0, 12) +
                     " of mission '" + dataset.mission + "' (it has: " + list + ")");
+        // NOLINTEND(performance-inefficient-string-concatenation)
       }
       columns.push_back(found);
     }
@@ -110,8 +112,10 @@ Figure raw_figure(logger::MissionStore& store, const logger::MissionInfo& missio
           for (const auto& ch : st.spec.channels)
             list += (list.empty() ? "" : ", ") + st.spec.name + "." + ch.name;
         }
+        // NOLINTBEGIN(performance-inefficient-string-concatenation): error message, built once
         throw Error("no channel '" + name + "' in the raw streams of mission '" +
                     mission.meta.name + "' (it has: " + list + ")");
+        // NOLINTEND(performance-inefficient-string-concatenation)
       }
       picked.push_back(*found);
     }

@@ -29,9 +29,10 @@ std::string render_png(const Figure& figure, double dpi) {
   const int width = static_cast<int>(std::ceil(figure.width_pt * scale));
   const int height = static_cast<int>(std::ceil(figure.height_pt() * scale));
   QImage image(width, height, QImage::Format_ARGB32_Premultiplied);
-  if (image.isNull())
+  if (image.isNull()) {
     throw Error("cannot allocate a figure of " + std::to_string(width) + " x " +
                 std::to_string(height) + " pixels (" + figure.id + ")");
+  }
   // The PNG says its true resolution, so that a paper's layout places it at its size in points.
   image.setDotsPerMeterX(static_cast<int>(std::lround(dpi / 0.0254)));
   image.setDotsPerMeterY(static_cast<int>(std::lround(dpi / 0.0254)));

@@ -113,6 +113,7 @@ MeanStd baseline_stat(const SweepReportInput& input, const std::string& name,
 MeanStd trial_stat(const std::vector<const TrialResult*>& trials, const std::string& horizon,
                    const std::string& output, const std::string& metric) {
   std::vector<double> values;
+  values.reserve(trials.size());
   for (const auto* t : trials)
     values.push_back(metric_of(score_at(t->metrics, horizon, output, trial_name(*t)), metric));
   return mean_std(values);
@@ -127,7 +128,7 @@ Cell stat_cell(const MeanStd& stat, int digits) {
 double parse_or_nan(const std::string& text) { return parse_double(text).value_or(kNaN); }
 
 // Sorted distinct option values, numerically when they all parse as numbers.
-std::vector<std::string> sorted_values(std::set<std::string> values) {
+std::vector<std::string> sorted_values(const std::set<std::string>& values) {
   std::vector<std::string> sorted(values.begin(), values.end());
   const bool numeric = std::all_of(sorted.begin(), sorted.end(), [](const std::string& v) {
     return parse_double(v).has_value();
@@ -186,6 +187,7 @@ Table architecture_table(const SweepReportInput& input,
   // The rank score of each trial and baseline fold, for the score columns.
   auto trial_scores = [&](const std::vector<const TrialResult*>& trials) {
     std::vector<double> values;
+    values.reserve(trials.size());
     for (const auto* t : trials)
       values.push_back(rank_score(t->metrics, input, rank_horizon, rank_metric, trial_name(*t)));
     return mean_std(values);
@@ -193,9 +195,10 @@ Table architecture_table(const SweepReportInput& input,
   auto baseline_scores = [&](const std::string& name) {
     std::vector<double> values;
     for (const auto& b : input.baselines) {
-      if (b.name == name)
+      if (b.name == name) {
         values.push_back(rank_score(b.metrics, input, rank_horizon, rank_metric,
                                     "baseline " + name + " (fold " + format_int(b.fold) + ")"));
+      }
     }
     return mean_std(values);
   };
@@ -340,6 +343,7 @@ Comparison wilcoxon_table(const SweepReportInput& input,
     mean_differences.push_back(a.empty() ? kNaN : sum / static_cast<double>(a.size()));
   }
   std::vector<double> p;
+  p.reserve(tests.size());
   for (const auto& t : tests) p.push_back(t.p_value);
   const std::vector<double> holm = holm_adjust(p);
   const int d_digits = decimals_for(mean_differences, 3);

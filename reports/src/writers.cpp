@@ -72,8 +72,8 @@ std::string to_string(Format format) {
 }
 
 std::vector<Format> parse_formats(std::string_view list) {
-  const std::vector<Format> all = {Format::Html, Format::Pdf, Format::Markdown, Format::Latex,
-                                   Format::Csv};
+  std::vector<Format> all = {Format::Html, Format::Pdf, Format::Markdown, Format::Latex,
+                             Format::Csv};
   std::vector<Format> formats;
   std::size_t start = 0;
   while (start <= list.size()) {

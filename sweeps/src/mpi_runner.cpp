@@ -324,10 +324,12 @@ class Root {
       const std::string who =
           "rank " + std::to_string(i) + " (" + h.host + ", pid " + std::to_string(h.pid) + ")";
       if (h.kernels != kernels) {
+        // NOLINTBEGIN(performance-inefficient-string-concatenation): built once, the loop ends
         refusal = who + " runs the " + h.kernels + " kernel build and rank 0 (" + hostname() +
                   ") runs the " + kernels +
                   " build, which round differently: every rank of a sweep must run the same "
                   "build (nodes of one CPU type, or ANEMONE_SIMD=generic on every rank)";
+        // NOLINTEND(performance-inefficient-string-concatenation)
       } else if (h.numerics != kNumericsVersion) {
         refusal = who + " runs numerics version " + std::to_string(h.numerics) +
                   " and rank 0 version " + std::to_string(kNumericsVersion) +

@@ -52,9 +52,10 @@ SweepSpec retrain_spec(const SweepRecord& parent, const std::vector<TrialRecord>
     const nlohmann::json wanted =
         configuration_without_seed(nlohmann::json(an::resolve_train_options(configs[i])));
     for (const auto& t : parent_trials) {
-      if (t.state == "done" && configuration_without_seed(t.configuration) == wanted)
+      if (t.state == "done" && configuration_without_seed(t.configuration) == wanted) {
         values[i].push_back(
             rank_value(t.result.value("metrics", nlohmann::json::object()), p.rank_by));
+      }
     }
   }
   std::vector<std::size_t> order;

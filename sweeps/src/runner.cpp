@@ -171,6 +171,7 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
 
   const auto start = Clock::now();
   std::vector<std::thread> workers;
+  workers.reserve(static_cast<std::size_t>(options.workers));
   for (int i = 0; i < options.workers; ++i) workers.emplace_back(work, i);
   auto report = [&] {
     if (!options.progress) return;

@@ -110,8 +110,9 @@ std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold
           t.init_trial = it->second;
           // The same command line, after exporting the parent's model it starts from.
           const std::string model = it->second.substr(0, 12) + ".model";
-          t.train_command = "anemone sweep export-model --trial " + it->second + " --out " + model +
-                            " && " + t.train_command + " --warm-start " + model;
+          std::string command = "anemone sweep export-model --trial " + it->second;
+          command.append(" --out ").append(model).append(" && ").append(t.train_command);
+          t.train_command = command.append(" --warm-start ").append(model);
         }
         const an::TrainJob job = an::make_train_job(t.given);
         t.cost = an::flops_per_step(an::network_spec(job)) * job.options.epochs;
@@ -277,8 +278,10 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
       const auto j = nlohmann::json::parse(an::report_to_json(report));
       for (const auto& [channel, m] : j["outputs"].items()) {
         if (!m["rmse"].is_number()) {
+          // NOLINTBEGIN(performance-inefficient-string-concatenation): built once, then returned
           out.reason =
               "diverged: the model's output on " + channel + " at horizon " + h + " is not finite";
+          // NOLINTEND(performance-inefficient-string-concatenation)
           return out;
         }
         metrics[h][channel] = pick(m);

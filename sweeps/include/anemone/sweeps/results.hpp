@@ -44,6 +44,7 @@ std::string configuration_label(const nlohmann::json& configuration,
 double rank_value(const nlohmann::json& metrics, const RankBy& rank);
 
 // The seed ensemble of one configuration on one fold.
+// NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
 struct EnsembleScore {
   nlohmann::json configuration;  // without the seed
   std::string label;             // configuration_label
@@ -68,6 +69,7 @@ analysis::SequenceSet fold_test_data(schema::Database& db, const SweepRecord& sw
 // over that mission's folds, the mean over its done trials) and its rank_by value on every
 // mission of the spec: on its own, the cross-validated mean; on each other, the mean over its
 // fold models (each trained on k-1 blocks of its mission) evaluated on the whole other mission.
+// NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
 struct TransferRow {
   std::string trained_on;
   nlohmann::json configuration;  // without the seed

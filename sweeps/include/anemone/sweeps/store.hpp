@@ -60,6 +60,7 @@ struct ClaimedTrial {
 };
 
 // One row of `sweep results`.
+// NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
 struct TrialRecord {
   std::string key;
   int ordinal = 0;

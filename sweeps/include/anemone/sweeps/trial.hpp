@@ -64,6 +64,7 @@ std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold
 std::string train_command(const analysis::TrainOptionValues& given, const Fold& fold);
 
 // What a finished trial produced.
+// NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
 struct TrialOutcome {
   bool done = false;         // false: failed, with `reason`
   std::string reason;        // "non-finite loss: ...", "diverged: ...", an exception's text
