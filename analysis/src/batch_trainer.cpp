@@ -62,9 +62,10 @@ void TrainOptions::Validate() const {
   if (epochs < 1) fail("epochs must be >= 1 (got " + std::to_string(epochs) + ")");
   if (!(lr > 0.0) || !std::isfinite(lr)) fail("lr must be a positive finite number");
   if (window < 2) fail("window must be >= 2 samples (got " + std::to_string(window) + ")");
-  if (warmup < 0 || warmup >= window)
+  if (warmup < 0 || warmup >= window) {
     fail("warmup must be in [0, window) samples (got " + std::to_string(warmup) + " with window " +
          std::to_string(window) + ")");
+  }
   if (batch_windows < 0) fail("batch_windows must be >= 0 (0: all windows)");
   if (!(clip_norm >= 0.0)) fail("clip_norm must be >= 0 (0: off)");
   if (!(val_fraction >= 0.0 && val_fraction <= 0.9)) fail("val_fraction must be in [0, 0.9]");
@@ -247,13 +248,14 @@ void check_shapes(const DynamicNetwork& network, const std::vector<Sequence>& da
   for (std::size_t i = 0; i < data.size(); ++i) {
     const Sequence& s = data[i];
     if (s.inputs.cols() != network.inputs() || s.outputs.cols() != network.outputs() ||
-        s.inputs.rows() != s.outputs.rows())
+        s.inputs.rows() != s.outputs.rows()) {
       throw Error("training sequence " + std::to_string(i) + " is " +
                   std::to_string(s.inputs.rows()) + " x " + std::to_string(s.inputs.cols()) +
                   " inputs and " + std::to_string(s.outputs.rows()) + " x " +
                   std::to_string(s.outputs.cols()) + " outputs; the network has " +
                   std::to_string(network.inputs()) + " inputs and " +
                   std::to_string(network.outputs()) + " outputs");
+    }
   }
 }
 
@@ -389,9 +391,10 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
       state.best_start = starts.best_start;
     }
   } else {
-    if (state.parameters.size() != network.parameter_count())
+    if (state.parameters.size() != network.parameter_count()) {
       throw Error("training state has " + std::to_string(state.parameters.size()) +
                   " parameters, the network " + std::to_string(network.parameter_count()));
+    }
     random.set_state(state.random_state);
   }
   Vector x = state.parameters;
@@ -446,10 +449,11 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
 
   // Where the kept parameters come from, for the summary's message.
   auto best_text = [&]() {
-    if (state.best_start > 0)
+    if (state.best_start > 0) {
       return "random start " + std::to_string(state.best_start) + " of " +
              std::to_string(options.restarts - 1) + " (it beat every epoch of the " +
              std::string(to_string(options.init_kind)) + " start)";
+    }
     return "epoch " + std::to_string(state.best_epoch);
   };
 
@@ -598,6 +602,7 @@ TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>
     starts_scored = starts_scored && std::isfinite(r.start_loss);
     raw.push_back(v);
     std::vector<double> relative;
+    relative.reserve(v.size());
     const double ref = v.empty() ? 1.0 : v.front();
     for (double x : v) relative.push_back(std::isfinite(x) && ref > 0 ? x / ref : 1e300);
     curves.push_back(std::move(relative));

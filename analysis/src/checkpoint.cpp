@@ -434,19 +434,21 @@ Checkpoint load_checkpoint(const std::filesystem::path& path) {
 Checkpoint checkpoint_from_bytes(const std::string& content, const std::string& name) {
   const std::size_t eol = content.find('\n');
   const std::string header = content.substr(0, std::min<std::size_t>(eol, 200));
-  if (eol == std::string::npos || header.rfind(std::string(kMagic) + " ", 0) != 0)
+  if (eol == std::string::npos || header.rfind(std::string(kMagic) + " ", 0) != 0) {
     throw Error(name + " is not an anemone checkpoint (its first line does not start with '" +
                 std::string(kMagic) + "')");
+  }
   std::istringstream h(header);
   std::string magic, version_text, format_text, size_text, hash;
   h >> magic >> version_text >> format_text >> size_text >> hash;
   const auto version = parse_int(version_text);
   if (!version)
     throw Error(name + ": malformed checkpoint header (format version '" + version_text + "')");
-  if (*version < kOldestCheckpointFormatVersion || *version > kCheckpointFormatVersion)
+  if (*version < kOldestCheckpointFormatVersion || *version > kCheckpointFormatVersion) {
     throw Error(name + " has checkpoint format version " + version_text +
                 "; this anemone reads versions " + std::to_string(kOldestCheckpointFormatVersion) +
                 " to " + std::to_string(kCheckpointFormatVersion));
+  }
   ArchiveFormat format;
   try {
     format = parse_archive_format(format_text);
@@ -457,9 +459,10 @@ Checkpoint checkpoint_from_bytes(const std::string& content, const std::string& 
   if (!size || *size < 0 || hash.size() != 64)
     throw Error(name + ": malformed checkpoint header (payload size or checksum)");
   const std::string payload = content.substr(eol + 1);
-  if (static_cast<std::int64_t>(payload.size()) != *size)
+  if (static_cast<std::int64_t>(payload.size()) != *size) {
     throw Error(name + " is truncated or damaged: the header announces " + size_text +
                 " payload bytes, the file holds " + std::to_string(payload.size()));
+  }
   if (logger::sha256_hex(payload) != hash)
     throw Error(name + " is corrupted: the payload's SHA-256 does not match the header");
   Checkpoint c;
@@ -473,9 +476,10 @@ Checkpoint checkpoint_from_bytes(const std::string& content, const std::string& 
   try {
     c.spec.Validate();
     DynamicNetwork net(c.spec);
-    if (c.parameters.size() != net.parameter_count())
+    if (c.parameters.size() != net.parameter_count()) {
       throw Error("it holds " + std::to_string(c.parameters.size()) +
                   " parameters, the architecture needs " + std::to_string(net.parameter_count()));
+    }
     if (c.state.started() && c.state.parameters.size() != net.parameter_count())
       throw Error("its training state does not fit the architecture");
   } catch (const Error& e) {

@@ -65,8 +65,10 @@ std::vector<LayerSpec> parse_stack(const std::string& text, const char* what) {
       } else if (option == "single" && !layer.single_input) {
         layer.single_input = true;
       } else if (option == "nobias" || option == "single") {
+        // NOLINTNEXTLINE(performance-inefficient-string-concatenation): error message, built once
         throw Error(where + "'" + option + "' given twice");
       } else {
+        // NOLINTNEXTLINE(performance-inefficient-string-concatenation): error message, built once
         throw Error(where + "unknown option '" + option +
                     "' (expected tanh, identity, nobias or single)");
       }

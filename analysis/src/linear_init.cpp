@@ -36,10 +36,11 @@ void set_bypass(DynamicNetwork& network, const ArxModel& arx) {
   if (!has_linear_bypass(network.spec()))
     throw Error("the network has no linear bypass (train --init linear builds one)");
   const int nu = network.inputs(), ny = network.outputs(), group = nu + 1;
-  if (arx.inputs != nu || static_cast<int>(arx.channels.size()) != ny)
+  if (arx.inputs != nu || static_cast<int>(arx.channels.size()) != ny) {
     throw Error("the linear model has " + std::to_string(arx.inputs) + " inputs and " +
                 std::to_string(arx.channels.size()) + " outputs, the network " +
                 std::to_string(nu) + " and " + std::to_string(ny));
+  }
   const int first = network.bypass_begin();
   const Layer& filters = network.layers()[static_cast<std::size_t>(first)];
   const Index n = filters.spec.neurons, P = filters.spec.P, Q = filters.spec.Q;
@@ -78,7 +79,7 @@ void set_bypass(DynamicNetwork& network, const ArxModel& arx) {
   network.set_layer(first, W, c, B, g);
   network.set_raw_a(first, A);
   Matrix sum = Matrix::Zero(ny, n);
-  for (int o = 0; o < ny; ++o) sum.block(o, o * group, 1, group).setOnes();
+  for (int o = 0; o < ny; ++o) sum.block(o, Index{o} * group, 1, group).setOnes();
   network.set_layer(first + 1, sum, Vector::Zero(ny), Matrix::Ones(ny, 1), Vector::Ones(ny));
 }
 
@@ -103,9 +104,10 @@ Vector bypass_parameters(const DynamicNetwork& network) {
 void set_bypass_parameters(DynamicNetwork& network, const Vector& parameters) {
   Vector all = network.parameters();
   const Index begin = network.offsets(network.bypass_begin()).W;
-  if (parameters.size() != all.size() - begin)
+  if (parameters.size() != all.size() - begin) {
     throw Error("bypass parameter vector has " + std::to_string(parameters.size()) +
                 " entries, the bypass " + std::to_string(all.size() - begin));
+  }
   all.segment(begin, parameters.size()) = parameters;
   network.set_parameters(all);
 }
@@ -210,10 +212,11 @@ Matrix simulate_observed(const DynamicNetwork& network, const ConstMatrixRef& in
 
 void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& data,
                        const TrainOptions& options, Random& random) {
-  if (!has_linear_bypass(network.spec()))
+  if (!has_linear_bypass(network.spec())) {
     throw Error(
         "--init linear needs the network's linear bypass (train builds it with "
         "--init linear; a --layers spec with its own '+' bypass needs --init random)");
+  }
   network.initialize(random, options.init);
   ArxModel arx;
   try {

@@ -71,7 +71,8 @@ std::string list_text(const std::vector<std::string>& items) {
 
 std::string clocks_text(const std::map<std::string, std::string>& clocks) {
   std::vector<std::string> items;
-  for (const auto& [stream, clock] : clocks) items.push_back(stream + "=" + clock);
+  items.reserve(clocks.size());
+  for (const auto& [stream, clock] : clocks) items.emplace_back(stream).append("=").append(clock);
   return list_text(items);
 }
 
@@ -176,10 +177,11 @@ bool starts_with_ensemble(const std::string& content) {
 
 ModelFile load_model_file(const std::string& path) {
   const std::string content = read_file(path);  // one read, for the check and the model
-  if (starts_with_ensemble(content))
+  if (starts_with_ensemble(content)) {
     throw Error(path +
                 " holds an ensemble of models (train --seeds); eval, predict, report "
                 "and model show read it, --resume and export take one model");
+  }
   return model_file_from_bytes(content, path);
 }
 
@@ -203,9 +205,10 @@ std::vector<ModelFile> load_models(const std::string& path) {
   std::string magic, version;
   std::int64_t count = 0;
   header >> magic >> version >> count;
-  if (version != "1")
+  if (version != "1") {
     throw Error(path + " is an ensemble file of format version '" + version +
                 "'; this anemone reads version 1");
+  }
   if (pos == std::string::npos || count < 1 || count > 100000)
     throw Error(path + ": malformed ensemble header");
   std::vector<ModelFile> models;
@@ -222,9 +225,10 @@ std::vector<ModelFile> load_models(const std::string& path) {
         model_file_from_bytes(content.substr(eol + 1, static_cast<std::size_t>(*size)), member));
     pos = eol + 1 + static_cast<std::size_t>(*size);
   }
-  if (pos != content.size())
+  if (pos != content.size()) {
     throw Error(path + " has " + std::to_string(content.size() - pos) +
                 " bytes after its last member (damaged)");
+  }
   return models;
 }
 

@@ -44,20 +44,23 @@ void NetworkSpec::Validate() const {
       const LayerSpec& s = stack[l];
       const std::string where = prefix + "layer " + std::to_string(l) + ": ";
       if (s.neurons < 1) throw Error(where + "needs at least one neuron");
-      if (s.P < 0 || s.Q < 0)
+      if (s.P < 0 || s.Q < 0) {
         throw Error(where + "orders must be >= 0 (got P=" + std::to_string(s.P) +
                     ", Q=" + std::to_string(s.Q) + ")");
-      if (s.single_input && s.neurons != m)
+      }
+      if (s.single_input && s.neurons != m) {
         throw Error(where + "a single-input layer needs one neuron per input (" +
                     std::to_string(m) + "), got " + std::to_string(s.neurons));
+      }
       m = s.neurons;
     }
   };
   check(layers, "");
   check(bypass, "bypass ");
-  if (!bypass.empty() && bypass.back().neurons != outputs())
+  if (!bypass.empty() && bypass.back().neurons != outputs()) {
     throw Error("the bypass's last layer has " + std::to_string(bypass.back().neurons) +
                 " neuron(s); it needs one per output (" + std::to_string(outputs()) + ")");
+  }
 }
 
 NetworkSpec make_network_spec(const ArchitectureOptions& o) {
@@ -150,7 +153,7 @@ std::vector<std::complex<double>> polynomial_roots(const ConstVectorRef& a) {
   C.row(0) = -a.transpose();
   for (Index i = 1; i < P; ++i) C(i, i - 1) = 1.0;
   Eigen::EigenSolver<Matrix> solver(C, false);
-  const auto values = solver.eigenvalues();
+  const auto& values = solver.eigenvalues();
   for (Index i = 0; i < P; ++i) roots.push_back(values[i]);
   return roots;
 }
@@ -177,7 +180,7 @@ DynamicNetwork::DynamicNetwork(NetworkSpec spec) : spec_(std::move(spec)) {
     L.B.col(0).setOnes();
     L.theta = Matrix::Zero(n, s.P);
     L.A = Matrix::Zero(n, s.P);
-    L.A_jacobian = Matrix::Zero(n, s.P * s.P);
+    L.A_jacobian = Matrix::Zero(n, Index{s.P} * s.P);
     L.g = Vector::Ones(n);
     Offsets o;
     o.W = offset;
@@ -214,9 +217,10 @@ Vector DynamicNetwork::parameters() const {
 }
 
 void DynamicNetwork::set_parameters(const ConstVectorRef& v) {
-  if (v.size() != parameter_count_)
+  if (v.size() != parameter_count_) {
     throw Error("parameter vector has " + std::to_string(v.size()) + " entries, the network " +
                 std::to_string(parameter_count_));
+  }
   for (std::size_t l = 0; l < layers_.size(); ++l) {
     Layer& L = layers_[l];
     const Offsets& o = offsets_[l];
@@ -248,7 +252,7 @@ void derive_denominator(Layer& L, Index j) {
 
 void DynamicNetwork::update_denominators() {
   for (Layer& L : layers_) {
-    L.A_jacobian.resize(L.spec.neurons, L.spec.P * L.spec.P);
+    L.A_jacobian.resize(L.spec.neurons, Index{L.spec.P} * L.spec.P);
     for (Index j = 0; j < L.theta.rows(); ++j) derive_denominator(L, j);
   }
 }
@@ -269,9 +273,10 @@ void DynamicNetwork::initialize(Random& random, const InitOptions& options) {
     const double s = options.b_scale / std::sqrt(static_cast<double>(L.spec.Q + 1));
     for (Index q = 0; q < L.B.cols(); ++q)
       for (Index j = 0; j < n; ++j) L.B(j, q) = random.uniform(-s, s);
-    for (Index p = 0; p < L.theta.cols(); ++p)
+    for (Index p = 0; p < L.theta.cols(); ++p) {
       for (Index j = 0; j < n; ++j)
         L.theta(j, p) = random.uniform(-options.theta_range, options.theta_range);
+    }
     L.g.setConstant(options.g);
   }
   update_denominators();
@@ -279,15 +284,17 @@ void DynamicNetwork::initialize(Random& random, const InitOptions& options) {
 
 void DynamicNetwork::set_raw_a(int layer, const ConstMatrixRef& a) {
   Layer& L = layers_.at(layer);
-  if (a.rows() != L.A.rows() || a.cols() != L.A.cols())
+  if (a.rows() != L.A.rows() || a.cols() != L.A.cols()) {
     throw Error("layer " + std::to_string(layer) + ": denominator must be " +
                 std::to_string(L.A.rows()) + " x " + std::to_string(L.A.cols()));
+  }
   Vector theta(L.spec.P);
   for (Index j = 0; j < a.rows(); ++j) {
-    if (!a_to_theta(a.row(j).transpose(), theta))
+    if (!a_to_theta(a.row(j).transpose(), theta)) {
       throw Error("layer " + std::to_string(layer) + ", neuron " + std::to_string(j) +
                   ": denominator has a pole with |z| >= " + std::to_string(kPoleRadius) +
                   " (outside the stable parametrization)");
+    }
     L.theta.row(j) = theta.transpose();
   }
   for (Index j = 0; j < a.rows(); ++j) derive_denominator(L, j);
@@ -301,13 +308,15 @@ void DynamicNetwork::set_layer(int layer, const ConstMatrixRef& W, const ConstVe
                                const ConstMatrixRef& B, const ConstVectorRef& g) {
   Layer& L = layers_.at(layer);
   const std::string where = "layer " + std::to_string(layer) + ": ";
-  if (W.rows() != L.W.rows() || W.cols() != L.W.cols())
+  if (W.rows() != L.W.rows() || W.cols() != L.W.cols()) {
     throw Error(where + "W must be " + std::to_string(L.W.rows()) + " x " +
                 std::to_string(L.W.cols()));
+  }
   if (c.size() != L.c.size()) throw Error(where + "bias must have one entry per neuron");
-  if (B.rows() != L.B.rows() || B.cols() != L.B.cols())
+  if (B.rows() != L.B.rows() || B.cols() != L.B.cols()) {
     throw Error(where + "B must be " + std::to_string(L.B.rows()) + " x " +
                 std::to_string(L.B.cols()));
+  }
   if (g.size() != L.g.size()) throw Error(where + "g must have one entry per neuron");
   L.W = W;
   L.c = L.spec.bias ? Vector(c) : Vector::Zero(L.c.size());
@@ -321,9 +330,10 @@ std::vector<std::complex<double>> DynamicNetwork::poles(int layer, int neuron) c
 
 double DynamicNetwork::max_pole_modulus() const {
   double r = 0.0;
-  for (std::size_t l = 0; l < layers_.size(); ++l)
+  for (std::size_t l = 0; l < layers_.size(); ++l) {
     for (int j = 0; j < layers_[l].spec.neurons; ++j)
       for (const auto& z : poles(static_cast<int>(l), j)) r = std::max(r, std::abs(z));
+  }
   return r;
 }
 
@@ -424,12 +434,14 @@ void DynamicNetwork::forward(Workspace& ws, Index T, const NetworkState* initial
     double* gamma = S.gamma.reserve(static_cast<std::size_t>(s * (P + T)));
     double* y = S.y.reserve(static_cast<std::size_t>(s * T));
     if (initial) assert(initial->layers.size() == layers_.size());
-    for (Index q = 0; q < Q; ++q)
+    for (Index q = 0; q < Q; ++q) {
       for (Index j = 0; j < s; ++j)
         phi[q * s + j] = initial && j < n ? initial->layers[l].phi(j, q) : 0.0;
-    for (Index q = 0; q < P; ++q)
+    }
+    for (Index q = 0; q < P; ++q) {
       for (Index j = 0; j < s; ++j)
         gamma[q * s + j] = initial && j < n ? initial->layers[l].gamma(j, q) : 0.0;
+    }
     simd::forward(p, T, {X, phi, gamma, y});
     X = y;
     in_stride = p.stride;

@@ -450,6 +450,7 @@ TrainOptionValues resolve_train_options(const TrainOptionValues& given) {
     } catch (const Error& e) {
       const std::string what = e.what();
       // canonical() names the option itself; a list that does not split does not.
+      // NOLINTNEXTLINE(performance-inefficient-string-concatenation): error message, built once
       throw Error(what.rfind("--", 0) == 0 ? what : "--" + name + ": " + what);
     }
   }
@@ -540,14 +541,16 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   o.init_kind = parse_init_kind(v.at("init"));
   o.linear_epochs = integer("linear-epochs");
   o.initial_state = parse_initial_state(v.at("initial-state"));
-  if (o.initial_state == InitialState::Observer && o.init_kind != InitKind::Linear)
+  if (o.initial_state == InitialState::Observer && o.init_kind != InitKind::Linear) {
     throw Error(
         "--initial-state observer needs --init linear (the observer runs the linear "
         "bypass)");
-  if (o.init_kind == InitKind::Linear && job.trainer == TrainerKind::Online)
+  }
+  if (o.init_kind == InitKind::Linear && job.trainer == TrainerKind::Online) {
     throw Error(
         "--init linear needs the batch trainer (the online trainer starts with "
         "--init random)");
+  }
   o.Validate();
   return job;
 }
@@ -578,10 +581,11 @@ NetworkSpec network_spec(const TrainJob& job) {
                                         job.dataset.outputs)
                          : make_network_spec(job.architecture);
   if (job.options.init_kind == InitKind::Linear) {
-    if (!spec.bypass.empty())
+    if (!spec.bypass.empty()) {
       throw Error(
           "--layers with a '+' bypass needs --init random (--init linear adds its own "
           "linear bypass)");
+    }
     spec.bypass = linear_bypass(spec.inputs, spec.outputs());
   }
   return spec;
@@ -835,6 +839,7 @@ std::vector<Matrix> model_output(const std::vector<ModelFile>& models, const Seq
                                  EvalMode mode, const OnlineOptions& online,
                                  std::optional<double> warmup_s) {
   std::vector<std::vector<Matrix>> outputs;
+  outputs.reserve(models.size());
   for (const auto& m : models) {
     outputs.push_back(mode == EvalMode::Prediction ? predict_online(m, data, online)
                                                    : simulate_model(m, data, warmup_s));
