@@ -299,7 +299,7 @@ TEST_CASE(
   options.epochs = 15;
   options.lr = 0.01;
   options.patience = 0;
-  options.linear_epochs = 200;
+  options.linear_epochs = 40;
   options.seed = 3;
   TrainOptions cv = options;
   cv.cv_folds = 3;
