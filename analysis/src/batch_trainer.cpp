@@ -609,7 +609,6 @@ TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>
   }
   // The epoch count with the lowest mean relative loss; a fold that stopped early keeps its last
   // value (what it reached, not its best). With a scored start, index 0 is the start.
-  const bool scored = starts_scored;
   std::size_t longest = 0;
   for (const auto& c : curves) longest = std::max(longest, c.size());
   std::size_t best = 0;
@@ -623,17 +622,20 @@ TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>
       best = e;
     }
   }
-  const int chosen = static_cast<int>(scored ? best : best + 1);  // epochs to train
+  const int chosen = static_cast<int>(starts_scored ? best : best + 1);  // epochs to train
   // The final run: the start on all the data as without folds (the linear start's refinement
   // judged by the validation tail, as by default), then `chosen` epochs on all the data without
-  // validation, from that start (a warm start: itself epoch 0).
+  // validation, from that start (a warm start: itself epoch 0). A resumed final run continues
+  // from its state and needs the start only when it is the answer.
   TrainOptions start_options = options;
   start_options.cv_folds = 0;
-  Random random(options.seed);
-  if (options.init_kind == InitKind::Linear) {
-    initialize_linear(network, data, start_options, random);
-  } else if (options.initialize) {
-    network.initialize(random, options.init);
+  if (!state.started() || chosen == 0) {
+    Random random(options.seed);
+    if (options.init_kind == InitKind::Linear) {
+      initialize_linear(network, data, start_options, random);
+    } else if (options.initialize) {
+      network.initialize(random, options.init);
+    }
   }
   const Vector start = network.parameters();
   TrainOptions final_options = start_options;
