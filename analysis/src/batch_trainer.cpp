@@ -76,6 +76,7 @@ void TrainOptions::Validate() const {
   if (linear_epochs < 0) fail("linear_epochs must be >= 0 (0: the ARX fit as it is)");
   if (min_steps < 0) fail("min_steps must be >= 0 (0: epochs alone)");
   if (patience_steps < 0) fail("patience_steps must be >= 0 (0: patience alone)");
+  if (max_steps < 0) fail("max_steps must be >= 0 (0: no cap)");
   if (restarts < 1 || restarts > 1000) fail("restarts must be in [1, 1000]");
   if (val_blocks < 1 || val_blocks > 1000) fail("val_blocks must be in [1, 1000]");
   if (val_folds < 0 || val_folds == 1 || val_folds > 100)
@@ -325,7 +326,11 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     const Index needed = (steps + steps_per_epoch - 1) / steps_per_epoch;
     return static_cast<int>(std::min<Index>(std::max(epochs, needed), 1'000'000'000));
   };
-  const int epochs = epochs_for(options.epochs, options.min_steps);
+  int epochs = epochs_for(options.epochs, options.min_steps);
+  if (options.max_steps > 0) {
+    const Index cap = (options.max_steps + steps_per_epoch - 1) / steps_per_epoch;
+    epochs = static_cast<int>(std::max<Index>(1, std::min<Index>(epochs, cap)));
+  }
   const int patience =
       options.patience == 0 ? 0 : epochs_for(options.patience, options.patience_steps);
 
@@ -646,6 +651,7 @@ TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>
   final_options.patience = 0;
   final_options.patience_steps = 0;
   final_options.min_steps = 0;
+  final_options.max_steps = 0;
   final_options.epochs = std::max(chosen, 1);
   EpochCallback final_callback;
   if (on_epoch) {

@@ -269,6 +269,10 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
     ar& make_nvp("val_blocks", o.val_blocks);
   }
   if (version >= 5) ar& make_nvp("cv_folds", o.cv_folds);
+  if (version >= 6) {
+    ar& make_nvp("max_steps", o.max_steps);
+    ar& make_nvp("linear_poles", o.linear_poles);
+  }
   scalar(ar, "adam_lr", o.adam.lr);
   scalar(ar, "adam_beta1", o.adam.beta1);
   scalar(ar, "adam_beta2", o.adam.beta2);

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <string>
 
 #include "anemone/analysis/random.hpp"
@@ -87,6 +88,79 @@ void silence_main_stack(DynamicNetwork& network) {
   const int last = network.bypass_begin() - 1;
   const Layer& L = network.layers()[static_cast<std::size_t>(last)];
   network.set_layer(last, Matrix::Zero(L.W.rows(), L.W.cols()), Vector::Zero(L.c.size()), L.B, L.g);
+}
+
+Vector dominant_denominator(const std::vector<std::complex<double>>& roots, Index P) {
+  std::vector<std::complex<double>> sorted = roots;
+  std::stable_sort(sorted.begin(), sorted.end(),
+                   [](auto a, auto b) { return std::abs(a) > std::abs(b); });
+  const double limit = kPoleRadius - 1e-6;
+  std::vector<std::complex<double>> taken;
+  for (const auto& r : sorted) {
+    if (static_cast<Index>(taken.size()) >= P) break;
+    const bool is_complex = std::abs(r.imag()) > 1e-12 * std::max(1.0, std::abs(r));
+    if (is_complex && r.imag() < 0) continue;  // its conjugate is taken with it
+    if (is_complex && static_cast<Index>(taken.size()) + 2 > P) continue;
+    const std::complex<double> z = std::abs(r) > limit ? r * (limit / std::abs(r)) : r;
+    taken.push_back(is_complex ? z : std::complex<double>(z.real(), 0.0));
+    if (is_complex) taken.push_back(std::conj(taken.back()));
+  }
+  // prod (1 - r z^-1): coefficients of z^0..z^-n.
+  std::vector<std::complex<double>> poly = {1.0};
+  for (const auto& r : taken) {
+    poly.push_back(0.0);
+    for (std::size_t i = poly.size() - 1; i > 0; --i) poly[i] -= r * poly[i - 1];
+  }
+  Vector a = Vector::Zero(P);
+  for (std::size_t i = 1; i < poly.size(); ++i) a[static_cast<Index>(i) - 1] = poly[i].real();
+  return a;
+}
+
+namespace {
+
+// Energy of the impulse response of B(z) / (1 + a_1 z^-1 + ...), over enough samples for poles
+// of modulus up to `radius` to decay by 1e-6 (at most 10^6).
+double impulse_energy(const Vector& b, const Vector& a, double radius) {
+  const Index n = static_cast<Index>(std::min(
+      1e6, std::max(100.0, std::log(1e-6) / std::log(std::clamp(radius, 1e-3, kPoleRadius)))));
+  Vector h = Vector::Zero(n);
+  double energy = 0.0;
+  for (Index k = 0; k < n; ++k) {
+    double v = k < b.size() ? b[k] : 0.0;
+    for (Index p = 0; p < a.size() && p < k; ++p) v -= a[p] * h[k - 1 - p];
+    h[k] = v;
+    energy += v * v;
+  }
+  return energy;
+}
+
+double modulus(const Vector& a) { return a.size() == 0 ? 0.0 : max_pole_modulus(a); }
+
+}  // namespace
+
+void seed_layer_poles(DynamicNetwork& network) {
+  if (!has_linear_bypass(network.spec()))
+    throw Error("the network has no linear bypass (train --init linear builds one)");
+  const int ny = network.outputs(), group = network.inputs() + 1;
+  const int first = network.bypass_begin();
+  for (int l = 0; l < first; ++l) {
+    const Layer& L = network.layers()[static_cast<std::size_t>(l)];
+    const Index P = L.spec.P;
+    if (P == 0) continue;
+    Matrix A = L.A, B = L.B;
+    for (Index i = 0; i < L.spec.neurons; ++i) {
+      const int o = static_cast<int>(i % ny);
+      const Vector a = dominant_denominator(network.poles(first, o * group), P);
+      const Vector old_a = A.row(i).transpose();
+      const Vector b = B.row(i).transpose();
+      const double before = impulse_energy(b, old_a, modulus(old_a));
+      const double after = impulse_energy(b, a, modulus(a));
+      if (after > 0 && std::isfinite(after)) B.row(i) *= std::sqrt(before / after);
+      A.row(i) = a.transpose();
+    }
+    network.set_layer(l, L.W, L.c, B, L.g);
+    network.set_raw_a(l, A);
+  }
 }
 
 NetworkSpec bypass_only(const NetworkSpec& spec) {
@@ -245,6 +319,7 @@ void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& dat
     train_batch(linear, data, o, state);
     set_bypass_parameters(network, linear.parameters());
   }
+  if (options.linear_poles) seed_layer_poles(network);
   silence_main_stack(network);
 }
 

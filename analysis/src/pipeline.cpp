@@ -149,6 +149,28 @@ struct OptionDef {
 
 std::string int_text(auto v) { return std::to_string(v); }
 
+// The deep recipe (docs/engine.md, Recipes): bench/cascaded_tanks.sh's network and schedule, with
+// a cap in steps; "N" in the layers stands for the number of outputs.
+const std::vector<std::pair<std::string, std::string>>& deep_recipe_items() {
+  static const std::vector<std::pair<std::string, std::string>> items = {
+      {"init", "random"},
+      {"layers", "16:2:2:tanh,16:2:2:tanh,N:2:2:tanh,N:0:0:identity"},
+      {"window", "400"},
+      {"batch-windows", "1"},
+      {"epochs", "3000"},
+      {"patience", "500"},
+      {"max-steps", std::to_string(kDeepRecipeMaxSteps)}};
+  return items;
+}
+
+std::string deep_recipe_text() {
+  std::string text;
+  for (const auto& [name, value] : deep_recipe_items()) {
+    text += (text.empty() ? "--" : " --") + name + " " + value;
+  }
+  return text;
+}
+
 const std::vector<OptionDef>& option_defs() {
   static const std::vector<OptionDef> defs = [] {
     const TrainOptions t;
@@ -228,6 +250,10 @@ const std::vector<OptionDef>& option_defs() {
             "--init linear: L-BFGS iterations refining the ARX fit on the training loss "
             "(output error; 0: the ARX fit as it is)",
             Kind::Int),
+        def("layer-poles", "KIND", t.linear_poles ? "linear" : "random",
+            "--init linear: the layers' dynamic neurons start with the linear model's dominant "
+            "poles (linear) or their random draw (random); docs/engine.md, Initialization",
+            Kind::Choice, {"random", "linear"}),
         def("optimizer", "KIND", "adam", "adam or lbfgs", Kind::Choice, {"adam", "lbfgs"}),
         def("lr", "NUMBER", format_double(t.lr), "Adam step size", Kind::Number),
         def("epochs", "INT|auto", int_text(t.epochs),
@@ -268,8 +294,24 @@ const std::vector<OptionDef>& option_defs() {
             "Epochs without improvement before stopping (0: off); auto: " + int_text(t.patience) +
                 " epochs but at least " + int_text(kAutoPatienceSteps) + " optimizer steps",
             Kind::IntOrAuto),
+        def("max-steps", "N", int_text(t.max_steps),
+            "At most N optimizer steps, whatever --epochs says (0: no cap; the deep recipe: " +
+                int_text(kDeepRecipeMaxSteps) + ")",
+            Kind::Int),
         def("clip", "NORM", format_double(t.clip_norm), "Gradient norm clip (0: off)",
             Kind::Number),
+        def("recipe", "KIND", "auto",
+            "linear: the options' own defaults (the linear start); poles: the linear start "
+            "with the layers' poles seeded from the linear model (--layer-poles linear); deep: "
+            "a deeper network from a random start with many small steps (" +
+                deep_recipe_text() +
+                "); options given beside a recipe win; auto: when no option of the architecture "
+                "or the training procedure is given and the horizon is inf, the one of the three "
+                "with the lowest " +
+                int_text(kRecipeFolds) +
+                "-fold cross-validated error on the training data (a tie keeps linear), else "
+                "linear (docs/engine.md, Recipes)",
+            Kind::Choice, {"auto", "linear", "poles", "deep"}),
         def("seed", "INT", "1", "Seed of every random choice", Kind::Seed),
     };
   }();
@@ -440,7 +482,59 @@ const std::vector<TrainOptionInfo>& train_option_table() {
   return table;
 }
 
-TrainOptionValues resolve_train_options(const TrainOptionValues& given) {
+TrainOptionValues deep_recipe(std::size_t outputs) {
+  TrainOptionValues out;
+  for (const auto& [name, value] : deep_recipe_items()) {
+    std::string v = value;
+    for (std::size_t at = v.find('N'); at != std::string::npos; at = v.find('N', at)) {
+      v.replace(at, 1, std::to_string(outputs));
+    }
+    out[name] = v;
+  }
+  return out;
+}
+
+bool recipe_is_auto(const TrainOptionValues& given) {
+  const auto recipe = given.find("recipe");
+  if (recipe != given.end() && recipe->second != "auto") return false;
+  for (const char* name : kRecipeKeys) {
+    if (given.contains(name)) return false;
+  }
+  // A finite horizon: the linear recipe (the deep one lost on every such fold, docs/engine.md).
+  const auto horizon = given.find("horizon");
+  return horizon == given.end() || !std::isfinite(parse_horizon(horizon->second));
+}
+
+namespace {
+
+// `given` with the recipe's options where none is given (--recipe poles, --recipe deep).
+TrainOptionValues with_recipe(const TrainOptionValues& given) {
+  const auto recipe = given.find("recipe");
+  if (recipe != given.end() && recipe->second == "poles") {
+    TrainOptionValues out = given;
+    out.try_emplace("layer-poles", "linear");
+    return out;
+  }
+  if (recipe == given.end() || recipe->second != "deep") return given;
+  for (const char* replaced : {"hidden", "P", "Q", "input-layer", "output-activation", "no-bias"}) {
+    if (given.contains(replaced) && !given.contains("layers")) {
+      throw Error(std::string("--recipe deep sets --layers, which cannot be combined with --") +
+                  replaced + " (give --layers instead)");
+    }
+  }
+  const auto outputs = given.find("outputs");
+  const std::size_t n = split_names(outputs == given.end() ? find_def("outputs")->info.default_value
+                                                           : outputs->second)
+                            .size();
+  TrainOptionValues out = given;
+  for (const auto& [name, value] : deep_recipe(n)) out.try_emplace(name, value);
+  return out;
+}
+
+}  // namespace
+
+TrainOptionValues resolve_train_options(const TrainOptionValues& options) {
+  const TrainOptionValues given = with_recipe(options);
   TrainOptionValues out;
   for (const auto& [name, value] : given) {
     const OptionDef* d = find_def(name);
@@ -496,7 +590,7 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   if (!(job.dataset.max_gap_s > 0)) throw Error("--max-gap must be > 0 seconds");
   job.dataset.derive = derived_channels(job.dataset.inputs, job.dataset.outputs);
 
-  if (given.contains("layers")) job.layers = v.at("layers");
+  if (given.contains("layers") || !v.at("layers").empty()) job.layers = v.at("layers");
   auto& arch = job.architecture;
   arch.inputs = static_cast<int>(job.dataset.inputs.size());
   arch.outputs = static_cast<int>(job.dataset.outputs.size());
@@ -536,10 +630,12 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   o.val_fraction = num("val-fraction");
   o.val_blocks = integer("val-blocks");
   o.cv_folds = v.at("cv-folds") == "auto" ? TrainOptions::kCvAuto : integer("cv-folds");
+  o.max_steps = integer("max-steps");
   o.clip_norm = num("clip");
   o.seed = static_cast<std::uint64_t>(*parse_int(v.at("seed")));
   o.init_kind = parse_init_kind(v.at("init"));
   o.linear_epochs = integer("linear-epochs");
+  o.linear_poles = v.at("layer-poles") == "linear";
   o.initial_state = parse_initial_state(v.at("initial-state"));
   if (o.initial_state == InitialState::Observer && o.init_kind != InitKind::Linear) {
     throw Error(
@@ -779,6 +875,146 @@ TrainSummary fit_model(ModelFile& model, const SequenceSet& data, const TrainCal
   }
   model.info["summary"] = summary_to_json(summary);
   return summary;
+}
+
+// ---- Recipes ---------------------------------------------------------------------------------
+
+namespace {
+
+// Block `fold` of `folds` consecutive blocks of the samples (counted over the segments in order):
+// the rest as `train` (pieces keep their segment's grid and mission), the block as a mask over
+// `data`'s samples in `held`.
+void split_fold(const SequenceSet& data, int folds, int fold, SequenceSet& train,
+                std::vector<SampleMask>& held) {
+  train = SequenceSet{};
+  train.rate_hz = data.rate_hz;
+  train.input_channels = data.input_channels;
+  train.output_channels = data.output_channels;
+  held.clear();
+  const Index total = data.samples();
+  const Index lo = total * fold / folds;
+  const Index hi = total * (fold + 1) / folds;
+  auto piece = [&](std::size_t s, Index begin, Index end) {
+    if (end <= begin) return;
+    train.inputs.push_back(data.inputs[s].middleRows(begin, end - begin));
+    train.outputs.push_back(data.outputs[s].middleRows(begin, end - begin));
+    train.start_s.push_back(logger::grid_time_s(data.start_s[s], data.rate_hz, begin));
+    train.mission.push_back(data.mission[s]);
+  };
+  Index offset = 0;
+  for (std::size_t s = 0; s < data.segments(); ++s) {
+    const Index n = data.inputs[s].rows();
+    const Index a = std::clamp<Index>(lo - offset, 0, n);
+    const Index b = std::clamp<Index>(hi - offset, 0, n);
+    piece(s, 0, a);
+    piece(s, b, n);
+    SampleMask mask = SampleMask::Constant(n, false);
+    mask.segment(a, b - a).setConstant(true);
+    held.push_back(std::move(mask));
+    offset += n;
+  }
+}
+
+// The held-out error of choose_recipe(): the model runs over all of `data` as `eval` runs it
+// (free run from its initial state, eval's default warm-up, anchored windows of `horizon_s`),
+// so that the held-out block starts from the state the inputs before it leave; scored on the
+// block's samples only: the mean over the channels of (RMSE / sd)^2.
+double heldout_error(const ModelFile& model, const SequenceSet& data,
+                     const std::vector<SampleMask>& held, double horizon_s, const Vector& sd) {
+  ProtocolOptions protocol;
+  protocol.rate_hz = data.rate_hz;
+  protocol.horizon_s = horizon_s;
+  protocol.warmup_s = default_warmup_s(data.rate_hz);
+  ProtocolOutput out =
+      apply_protocol(data.outputs, simulate_model(model, data, std::nullopt), protocol, true);
+  for (std::size_t s = 0; s < out.evaluated.size(); ++s) {
+    out.evaluated[s] = out.evaluated[s] && held[s];
+  }
+  std::vector<bool> is_angle;
+  for (const auto& c : data.output_channels) is_angle.push_back(c.is_angle);
+  const auto metrics = pooled_metrics(data.outputs, out.reported, out.evaluated, is_angle);
+  double sum = 0.0;
+  for (std::size_t c = 0; c < metrics.size(); ++c) {
+    const double r = metrics[c].rmse / sd(static_cast<Index>(c));
+    sum += std::isfinite(r) ? r * r : std::numeric_limits<double>::infinity();
+  }
+  return metrics.empty() ? std::numeric_limits<double>::infinity()
+                         : sum / static_cast<double>(metrics.size());
+}
+
+}  // namespace
+
+RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& data,
+                           const TrainCallbacks& callbacks, int threads) {
+  RecipeChoice choice;
+  choice.options = given;
+  choice.recipe =
+      given.contains("recipe") && given.at("recipe") != "auto" ? given.at("recipe") : "linear";
+  if (!recipe_is_auto(given) || data.segments() == 0) return choice;
+  const auto start = std::chrono::steady_clock::now();
+  const Vector sd =
+      Normalization::Fit(data.inputs, data.outputs, data.input_channels, data.output_channels)
+          .output_std;
+  // The baselines are not part of the score: every fold model shares one fit of them.
+  const std::string baselines = baselines_to_json(BaselineModels{});
+  std::vector<SequenceSet> train(kRecipeFolds);
+  std::vector<std::vector<SampleMask>> held(kRecipeFolds);
+  for (int f = 0; f < kRecipeFolds; ++f) split_fold(data, kRecipeFolds, f, train[f], held[f]);
+  for (const char* recipe : kRecipes) {
+    TrainOptionValues options = given;
+    options["recipe"] = recipe;
+    TrainJob job = make_train_job(options);
+    job.options.threads = threads;
+    RecipeChoice::Score score{recipe, {}, 0.0};
+    for (int f = 0; f < kRecipeFolds; ++f) {
+      if (train[f].segments() == 0) continue;
+      ModelFile model = new_model(job, train[f], {}, {}, &baselines);
+      TrainCallbacks fold_callbacks;
+      fold_callbacks.on_epoch = callbacks.on_epoch;
+      if (fit_model(model, train[f], fold_callbacks).status == TrainStatus::Interrupted) {
+        choice.interrupted = true;
+        return choice;
+      }
+      score.folds.push_back(heldout_error(model, data, held[f], job.horizon_s, sd));
+      if (callbacks.log) {
+        callbacks.log("recipe " + std::string(recipe) + ", fold " + std::to_string(f + 1) + "/" +
+                      std::to_string(kRecipeFolds) + ": held-out error " +
+                      format_fixed(score.folds.back(), 6));
+      }
+    }
+    for (double e : score.folds) score.mean += e / static_cast<double>(score.folds.size());
+    if (score.folds.empty()) score.mean = std::numeric_limits<double>::infinity();
+    choice.scores.push_back(std::move(score));
+  }
+  // The lowest mean; a tie keeps the earlier recipe of kRecipes (linear first).
+  double best = choice.scores[0].mean;
+  choice.recipe = "linear";
+  for (std::size_t r = 1; r < choice.scores.size(); ++r) {
+    if (choice.scores[r].mean < best) {
+      best = choice.scores[r].mean;
+      choice.recipe = choice.scores[r].recipe;
+    }
+  }
+  choice.options["recipe"] = choice.recipe;
+  choice.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return choice;
+}
+
+nlohmann::json recipe_choice_json(const RecipeChoice& choice) {
+  nlohmann::json scores = nlohmann::json::object();
+  for (const auto& s : choice.scores) {
+    nlohmann::json folds = nlohmann::json::array();
+    for (double e : s.folds)
+      folds.push_back(std::isfinite(e) ? nlohmann::json(e) : nlohmann::json());
+    scores[s.recipe] = {
+        {"folds", folds},
+        {"mean", std::isfinite(s.mean) ? nlohmann::json(s.mean) : nlohmann::json()}};
+  }
+  return {{"chosen", choice.recipe},
+          {"selected", !choice.scores.empty()},
+          {"folds", choice.scores.empty() ? 0 : kRecipeFolds},
+          {"scores", scores},
+          {"seconds", choice.seconds}};
 }
 
 // ---- Evaluation ------------------------------------------------------------------------------

@@ -126,6 +126,34 @@ void print_train_summary(const an::ModelFile& model, const an::TrainSummary& sum
             << summary.message << "\nmodel written to " << out << '\n';
 }
 
+// --recipe auto (analysis::choose_recipe) with progress lines and the stop signals; an
+// interrupted choice is an error (nothing is written, nothing to resume).
+an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionValues& options,
+                                      const an::SequenceSet& data, int threads,
+                                      logger::StopSignals& signals, std::string& stop_reason) {
+  if (!an::recipe_is_auto(options)) return {options, "linear", {}, false, 0.0};
+  ctx.log("choosing the recipe (linear, poles or deep) by " + std::to_string(an::kRecipeFolds) +
+          "-fold cross-validation on the training data (--recipe linear|poles|deep skips this)");
+  an::TrainCallbacks callbacks;
+  callbacks.log = [&](const std::string& line) { ctx.log(line); };
+  callbacks.on_epoch = [&](const an::EpochReport&, const an::TrainerState&) {
+    if (stop_reason.empty()) stop_reason = signals.take();
+    return stop_reason.empty();
+  };
+  an::RecipeChoice choice = an::choose_recipe(options, data, callbacks, threads);
+  if (choice.interrupted) {
+    throw Error("training interrupted by " + stop_reason +
+                " while choosing the recipe; nothing written (run the command again)");
+  }
+  std::string line = "recipe " + choice.recipe + ": held-out error";
+  for (const auto& score : choice.scores) {
+    line +=
+        (&score == &choice.scores.front() ? " " : ", ") + score.recipe + " " + fixed(score.mean, 6);
+  }
+  ctx.log(line + " (" + duration_text(choice.seconds) + ")");
+  return choice;
+}
+
 // train --seeds: one model per seed on the same data, written as one ensemble file. No
 // checkpoints (an interrupted ensemble is trained again); the baselines are fitted once.
 void run_train_seeds(const Context& ctx, const TrainArgs& a) {
@@ -144,6 +172,19 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
                        job.exclude);
   logger::StopSignals signals;
   std::string stop_reason;
+  // The recipe is chosen once, with the first seed, for every member.
+  an::TrainOptionValues first = a.options;
+  first["seed"] = std::to_string(seeds.front());
+  const an::RecipeChoice recipe =
+      choose_recipe_logged(ctx, first, data, a.threads, signals, stop_reason);
+  if (!recipe.scores.empty()) {
+    an::TrainOptionValues chosen = a.options;
+    chosen["recipe"] = recipe.recipe;
+    const auto exclude = job.exclude;
+    job = an::make_train_job(chosen);
+    job.exclude = exclude;
+    job.options.threads = a.threads;
+  }
   std::vector<an::ModelFile> models;
   nlohmann::json members = nlohmann::json::array();
   std::string baselines;
@@ -152,6 +193,7 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
     an::ModelFile model =
         an::new_model(job, data, a.missions, hashes, baselines.empty() ? nullptr : &baselines);
     baselines = model.info["baselines"].get<std::string>();
+    if (!recipe.scores.empty()) model.info["recipe"] = an::recipe_choice_json(recipe);
     an::TrainCallbacks callbacks;
     callbacks.log = [&](const std::string& line) { ctx.log(line); };
     callbacks.on_epoch = [&](const an::EpochReport&, const an::TrainerState&) {
@@ -176,10 +218,12 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
   }
   an::save_models(a.out, models, an::parse_archive_format(a.format));
   if (a.json) {
-    print_json({{"model", a.out},
-                {"ensemble", models.size()},
-                {"parameters", models.front().network().parameter_count()},
-                {"members", members}});
+    nlohmann::json j = {{"model", a.out},
+                        {"ensemble", models.size()},
+                        {"parameters", models.front().network().parameter_count()},
+                        {"members", members}};
+    if (!recipe.scores.empty()) j["recipe"] = an::recipe_choice_json(recipe);
+    print_json(j);
   } else {
     std::cout << "trained an ensemble of " << models.size() << " networks ("
               << models.front().network().parameter_count() << " parameters each, seeds " << a.seeds
@@ -212,9 +256,22 @@ void run_train(const Context& ctx, const TrainArgs& a) {
       an::exclude_time(an::load_sequences(store, a.missions, settings, a.dataset, &hashes,
                                           [&](const std::string& line) { ctx.log(line); }),
                        job.exclude);
+  logger::StopSignals signals;
+  std::string stop_reason;
+  an::RecipeChoice recipe;
+  if (!resuming && a.warm_start.empty()) {
+    recipe = choose_recipe_logged(ctx, a.options, data, a.threads, signals, stop_reason);
+    if (!recipe.scores.empty()) {
+      const auto exclude = job.exclude;
+      job = an::make_train_job(recipe.options);
+      job.exclude = exclude;
+      job.options.threads = a.threads;
+    }
+  }
   an::ModelFile model = resuming ? an::resume_model(std::move(checkpoint), hashes, job.exclude,
                                                     job.options.epochs, a.threads)
                                  : an::new_model(job, data, a.missions, hashes);
+  if (!recipe.scores.empty()) model.info["recipe"] = an::recipe_choice_json(recipe);
   if (!resuming && !a.warm_start.empty()) {
     an::warm_start(model, an::load_model_file(a.warm_start));
     ctx.log("warm start from " + a.warm_start + " (its parameters and normalization)");
@@ -240,10 +297,8 @@ void run_train(const Context& ctx, const TrainArgs& a) {
                : std::string(an::to_string(model.options.optimizer))) +
           ", seed " + std::to_string(model.options.seed));
 
-  // SIGINT / SIGTERM stop the training after the current epoch, with a checkpoint; the guard
-  // restores the signal mask however this function ends.
-  logger::StopSignals signals;
-  std::string stop_reason;
+  // SIGINT / SIGTERM (`signals`, above) stop the training after the current epoch, with a
+  // checkpoint; the guard restores the signal mask however this function ends.
   const bool tty = isatty(STDERR_FILENO);
   auto last_checkpoint = std::chrono::steady_clock::now();
   auto last_line = std::chrono::steady_clock::time_point{};
@@ -320,6 +375,7 @@ void run_train(const Context& ctx, const TrainArgs& a) {
     j["parameters"] = network.parameter_count();
     j["max_pole"] = model.network().max_pole_modulus();
     if (model.info.contains("online")) j["online"] = model.info["online"];
+    if (model.info.contains("recipe")) j["recipe"] = model.info["recipe"];
     print_json(j);
   } else {
     print_train_summary(model, summary, a.out);

@@ -209,6 +209,27 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
     const an::SequenceSet train_data =
         an::exclude_time(gather(data, trial.fold.train_missions), job.exclude);
     phases.lap("data_s");
+    // --recipe auto, as `train` chooses it (a configuration that gives no architecture).
+    an::RecipeChoice recipe;
+    if (!resume && trial.init_trial.empty()) {
+      an::TrainCallbacks choose_callbacks;
+      if (callbacks.on_epoch) {
+        choose_callbacks.on_epoch = [&](const an::EpochReport& r, const an::TrainerState&) {
+          return callbacks.on_epoch(r, [] { return an::ModelFile{}; });
+        };
+      }
+      recipe = an::choose_recipe(trial.given, train_data, choose_callbacks);
+      if (recipe.interrupted) {
+        out.interrupted = true;
+        return out;
+      }
+      if (!recipe.scores.empty()) {
+        job = an::make_train_job(recipe.options);
+        job.exclude = trial.fold.train_exclude;
+        job.options.threads = 1;
+      }
+      phases.lap("recipe_s");
+    }
     std::string fitted;
     if (baselines && !resume) fitted = baselines->get(trial.fold, train_data);
     phases.lap("baselines_s");

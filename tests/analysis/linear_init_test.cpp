@@ -2,6 +2,7 @@
 
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <complex>
 
 #include "anemone/analysis/arx.hpp"
 #include "anemone/analysis/batch_trainer.hpp"
@@ -344,4 +345,71 @@ TEST_CASE(
   TrainerState ws;
   train_batch(expected, data, warm, ws);
   CHECK(net.parameters() == expected.parameters());
+}
+
+TEST_CASE("dominant_denominator keeps the slowest poles, a complex pair together",
+          "[analysis][linear][poles]") {
+  using C = std::complex<double>;
+  const C pair(0.9, 0.3);
+  // Roots 0.5, 0.9 +- 0.3i, -0.2: order 2 takes the pair (modulus 0.95), order 1 the real 0.5.
+  const std::vector<C> roots = {0.5, pair, std::conj(pair), -0.2};
+  const Vector a2 = dominant_denominator(roots, 2);
+  CHECK(a2[0] == Approx(-1.8));             // -(r + conj r) = -2 Re r
+  CHECK(a2[1] == Approx(std::norm(pair)));  // |r|^2
+  const Vector a1 = dominant_denominator(roots, 1);
+  CHECK(a1[0] == Approx(-0.5));
+  const Vector a4 = dominant_denominator(roots, 4);  // all four: the polynomial itself
+  Vector expect = Vector::Zero(4);
+  {
+    std::vector<C> poly = {1.0};
+    for (const C& r : roots) {
+      poly.push_back(0.0);
+      for (std::size_t i = poly.size() - 1; i > 0; --i) poly[i] -= r * poly[i - 1];
+    }
+    for (Index i = 0; i < 4; ++i) expect[i] = poly[static_cast<std::size_t>(i) + 1].real();
+  }
+  CHECK((a4 - expect).cwiseAbs().maxCoeff() < 1e-12);
+  // A root on the unit circle is scaled inside the parametrization's radius.
+  const Vector edge = dominant_denominator({C(1.0, 0.0)}, 2);
+  CHECK(edge[0] == Approx(-(kPoleRadius - 1e-6)));
+  CHECK(edge[1] == 0.0);
+}
+
+TEST_CASE("seeded layer poles are the linear model's dominant poles, and the start is unchanged",
+          "[analysis][linear][poles]") {
+  Random random(21);
+  const Matrix u = smooth_inputs(random, 3000, 3);
+  const Matrix y = plant(u, random);
+  const std::vector<Sequence> data = {Sequence{u, y}};
+  TrainOptions options;
+  options.init_kind = InitKind::Linear;
+  options.linear_epochs = 0;
+  DynamicNetwork plain(linear_spec(3, 2, {8}));
+  Random r1(5);
+  initialize_linear(plain, data, options, r1);
+  options.linear_poles = true;
+  DynamicNetwork seeded(linear_spec(3, 2, {8}));
+  Random r2(5);
+  initialize_linear(seeded, data, options, r2);
+
+  // The main stack is silenced either way: the same output, the linear model's.
+  CHECK((seeded.simulate(u) - plain.simulate(u)).cwiseAbs().maxCoeff() < 1e-12);
+  const int first = seeded.bypass_begin(), group = 4;
+  for (int l = 0; l < first; ++l) {
+    const Layer& L = seeded.layers()[static_cast<std::size_t>(l)];
+    for (Index i = 0; i < L.spec.neurons; ++i) {
+      const int o = static_cast<int>(i % 2);
+      const Vector want = dominant_denominator(seeded.poles(first, o * group), L.spec.P);
+      INFO("layer " << l << " neuron " << i);
+      CHECK((L.A.row(i).transpose() - want).cwiseAbs().maxCoeff() < 1e-9);
+    }
+  }
+  // The slowest pole of output 0's linear model is in the first layer.
+  double slowest = 0;
+  for (const auto& p : seeded.poles(first, 0)) slowest = std::max(slowest, std::abs(p));
+  double layer0 = 0;
+  for (const auto& p : seeded.poles(0, 0)) layer0 = std::max(layer0, std::abs(p));
+  CHECK(layer0 == Approx(std::min(slowest, kPoleRadius - 1e-6)).epsilon(1e-9));
+  // The numerators were rescaled, the input weights kept.
+  CHECK(seeded.layers()[0].W == plain.layers()[0].W);
 }

@@ -85,6 +85,10 @@ struct TrainOptions {
   // and `--patience auto` (docs/engine.md, "Training budget").
   Index min_steps = 0;
   Index patience_steps = 0;
+  // A cap in optimizer steps (0: none): the run lasts at most ceil(max_steps / steps per epoch)
+  // epochs (at least one), whatever epochs and min_steps say, so that a recipe sized for short
+  // data stays affordable on long data (train's `--max-steps`, the deep recipe).
+  Index max_steps = 0;
   // Starts trained (docs/engine.md, "Restarts"): the configured start (init_kind) and
   // restarts - 1 random draws (seeds restart_seed(seed, k)); the parameters with the lowest
   // validation loss over all of them are kept. 1: the configured start alone.
@@ -128,6 +132,9 @@ struct TrainOptions {
   InitOptions init;
   InitKind init_kind = InitKind::Random;
   int linear_epochs = 200;  // Linear: L-BFGS iterations of the output-error refinement (0: ARX)
+  // Linear: the main stack's dynamic neurons start with the linear model's dominant poles
+  // (seed_layer_poles(), linear_init.hpp) instead of their random draw.
+  bool linear_poles = false;
   InitialState initial_state = InitialState::Zero;  // Observer needs a linear stack
   AdamOptions adam;                                 // lr above overrides adam.lr
   LbfgsOptions lbfgs;

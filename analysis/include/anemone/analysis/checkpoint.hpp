@@ -34,8 +34,9 @@ namespace anemone::analysis {
 // TrainOptions::init_kind and linear_epochs; older files read with no bypass and a random start.
 // Version 4 added the step budgets and restarts (TrainOptions::min_steps, patience_steps,
 // restarts, val_blocks; TrainerState::best_start, start_losses); older files read with none
-// (0, 0, 1, 1). Version 5 added TrainOptions::cv_folds; older files read with 0 (off).
-constexpr int kCheckpointFormatVersion = 5;
+// (0, 0, 1, 1). Version 5 added TrainOptions::cv_folds; older files read with 0 (off). Version
+// 6 added TrainOptions::max_steps and linear_poles; older files read with 0 (no cap) and false.
+constexpr int kCheckpointFormatVersion = 6;
 constexpr int kOldestCheckpointFormatVersion = 1;
 
 enum class ArchiveFormat { Binary, Text, Xml };

@@ -45,6 +45,20 @@ void set_bypass(DynamicNetwork& network, const ArxModel& arx);
 // Zeroes the main stack's output layer (W and c), so that the main stack's output is exactly 0.
 void silence_main_stack(DynamicNetwork& network);
 
+// The dominant poles of a denominator's roots, as a denominator of order P: the roots taken by
+// decreasing modulus, a complex root with its conjugate (skipped when only one slot is left), a
+// real root alone, until P are taken or none is left; returns a_1..a_P of prod (1 - r z^-1)
+// (zero-padded), every root scaled inside kPoleRadius - 1e-6.
+Vector dominant_denominator(const std::vector<std::complex<double>>& roots, Index P);
+
+// TrainOptions::linear_poles (`train --layer-poles linear`): every dynamic neuron of the main
+// stack gets the dominant poles of its output's linear model (neuron i of a layer: output
+// i mod n_y; the bypass's denominator, dominant_denominator() of order P), its numerator scaled
+// so that its impulse response keeps the energy (H2 norm) the random draw gave it. Requires the
+// linear bypass, set. The main stack then filters with the dynamics the linear model found (a
+// Wiener-Hammerstein correction around the best linear model) instead of random fast poles.
+void seed_layer_poles(DynamicNetwork& network);
+
 // Zeroes the bypass's summing layer, so that the bypass's output is exactly 0 (the held bypass
 // of a random start, and of a linear start without enough data for the ARX fit).
 void silence_bypass(DynamicNetwork& network);
@@ -83,7 +97,8 @@ Matrix simulate_observed(const DynamicNetwork& network, const ConstMatrixRef& in
 
 // The whole linear start on the training parts of `data` (split as train_batch() splits them):
 // main stack drawn from `random`, bypass = ARX fit refined for options.linear_epochs L-BFGS
-// iterations on the training loss (early-stopped on the validation parts), main output zeroed.
+// iterations on the training loss (early-stopped on the validation parts), the main stack's poles
+// seeded from it when options.linear_poles (seed_layer_poles()), main output zeroed.
 // When the training parts are too short for the ARX fit, the bypass is silenced instead (its sum
 // layer zero) and the layers keep their random draw.
 void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& data,

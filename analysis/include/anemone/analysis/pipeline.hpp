@@ -98,6 +98,52 @@ std::vector<std::string> split_option_list(std::string_view text);
 constexpr Index kAutoMinSteps = 3000;
 constexpr Index kAutoPatienceSteps = 500;
 
+// ---- Recipes (docs/engine.md, "Recipes") ----
+//
+// `train --recipe linear` is the options' own defaults (the linear start); `--recipe poles` the
+// linear start with the layers' poles seeded from the linear model (`--layer-poles linear`);
+// `--recipe deep` a deeper network from a random start, trained with many small steps (the
+// network and schedule of bench/cascaded_tanks.sh, capped at kDeepRecipeMaxSteps optimizer
+// steps). A recipe's options apply where none is given. `--recipe auto` (the default) is linear
+// unless no option of the architecture or the training procedure (kRecipeKeys) is given and the
+// horizon is infinite (free run): then choose_recipe() picks, of kRecipes, the one with the
+// lowest kRecipeFolds-fold cross-validated error on the training data.
+constexpr int kRecipeFolds = 3;
+constexpr const char* kRecipes[] = {"linear", "poles", "deep"};  // what auto chooses from
+constexpr Index kDeepRecipeMaxSteps = 10000;
+constexpr const char* kRecipeKeys[] = {"P",
+                                       "Q",
+                                       "hidden",
+                                       "layers",
+                                       "input-layer",
+                                       "output-activation",
+                                       "no-bias",
+                                       "trainer",
+                                       "init",
+                                       "layer-poles",
+                                       "initial-state",
+                                       "linear-epochs",
+                                       "optimizer",
+                                       "lr",
+                                       "epochs",
+                                       "restarts",
+                                       "window",
+                                       "train-warmup",
+                                       "batch-windows",
+                                       "val-fraction",
+                                       "val-blocks",
+                                       "cv-folds",
+                                       "patience",
+                                       "max-steps",
+                                       "clip"};
+
+// The options --recipe deep sets, for a network with `outputs` outputs.
+TrainOptionValues deep_recipe(std::size_t outputs);
+
+// Whether `given` leaves the recipe to choose_recipe(): --recipe auto (or none), no option of
+// kRecipeKeys, and no finite --horizon.
+bool recipe_is_auto(const TrainOptionValues& given);
+
 // Every option of the table with its value, the given ones canonicalized (numbers as
 // format_double writes them, lists without spaces) and the rest at their defaults, so that two
 // spellings of one configuration resolve to the same text (a sweep trial's key hashes it).
@@ -157,6 +203,35 @@ struct TrainCallbacks {
 // the summary ("summary", and "online" for the online trainer).
 TrainSummary fit_model(ModelFile& model, const SequenceSet& data,
                        const TrainCallbacks& callbacks = {});
+
+// What choose_recipe() chose and why.
+struct RecipeChoice {
+  TrainOptionValues options;  // `given`, with "recipe" set to the chosen one when it chose
+  std::string recipe;         // one of kRecipes
+  // Per recipe of kRecipes, in that order: its held-out errors, one per fold, and their mean.
+  // Empty when nothing was chosen (recipe_is_auto() false).
+  struct Score {
+    std::string recipe;
+    std::vector<double> folds;
+    double mean = 0.0;
+  };
+  std::vector<Score> scores;
+  bool interrupted = false;  // a callback stopped it: `options` is not chosen
+  double seconds = 0.0;
+};
+
+// --recipe auto: when recipe_is_auto(given), trains every recipe on kRecipeFolds folds of
+// `data` (consecutive blocks of the samples counted over the segments in order; each fold's
+// model trained, normalized and started exactly as `train` would on the other blocks) and
+// scores each on its held-out block as `eval` would (free run from the model's initial state
+// with eval's default warm-up, anchored windows of the given --horizon): the mean over the
+// output channels of (RMSE / the channel's standard deviation over `data`)^2, averaged over the
+// folds. The lowest mean wins; a tie keeps the earlier of kRecipes (linear first). Otherwise
+// returns `given` unchanged. Every choice is seeded (--seed): the same data and options choose the
+// same recipe, with any number of `threads`.
+RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& data,
+                           const TrainCallbacks& callbacks = {}, int threads = 1);
+nlohmann::json recipe_choice_json(const RecipeChoice& choice);
 
 // The normalized trainer sequences of every segment.
 std::vector<Sequence> normalized_sequences(const SequenceSet& set, const Normalization& norm);

@@ -1,0 +1,202 @@
+// Recipes (pipeline.hpp, docs/engine.md "Recipes"): what --recipe deep sets, when --recipe auto
+// chooses, the step cap it relies on, and the choice itself on systems whose answer is known.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "anemone/analysis/pipeline.hpp"
+#include "anemone/schema/error.hpp"
+
+using namespace anemone;
+using namespace anemone::analysis;
+
+namespace {
+
+// A deterministic uniform draw in [0, 1) (a 64-bit LCG: the same sequence on every platform).
+struct Lcg {
+  std::uint64_t state;
+  double next() {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(state >> 11) / 9007199254740992.0;
+  }
+};
+
+SequenceSet siso(const Matrix& u, const Matrix& y, double rate_hz) {
+  SequenceSet set;
+  set.rate_hz = rate_hz;
+  set.input_channels = {{"u", "", false}};
+  set.output_channels = {{"y", "", false}};
+  set.inputs = {u};
+  set.outputs = {y};
+  set.start_s = {0.0};
+  set.mission = {"m"};
+  return set;
+}
+
+// Input held for `hold` samples at a level drawn in [0, 10).
+Matrix held_steps(Index n, Index hold, std::uint64_t seed) {
+  Lcg r{seed};
+  Matrix u(n, 1);
+  double level = 0.0;
+  for (Index k = 0; k < n; ++k) {
+    if (k % hold == 0) level = 10.0 * r.next();
+    u(k, 0) = level;
+  }
+  return u;
+}
+
+// Two tanks, orifice outflows (sqrt), the upper one overflowing at 10: strongly nonlinear.
+Matrix two_tanks(const Matrix& u) {
+  Matrix y(u.rows(), 1);
+  double h1 = 2.0, h2 = 2.0;
+  for (Index k = 0; k < u.rows(); ++k) {
+    for (int i = 0; i < 4; ++i) {
+      h1 = std::min(10.0, h1 + (0.05 * u(k, 0) - 0.07 * std::sqrt(std::max(h1, 0.0))));
+      h2 += 0.07 * std::sqrt(std::max(h1, 0.0)) - 0.07 * std::sqrt(std::max(h2, 0.0));
+    }
+    y(k, 0) = h2;
+  }
+  return y;
+}
+
+// A second-order linear system with a little measurement noise.
+Matrix linear_system(const Matrix& u, std::uint64_t seed) {
+  Lcg r{seed};
+  Matrix y(u.rows(), 1);
+  double y1 = 0.0, y2 = 0.0, u1 = 0.0;
+  for (Index k = 0; k < u.rows(); ++k) {
+    const double v = 1.5 * y1 - 0.7 * y2 + 0.2 * u1;
+    y2 = y1;
+    y1 = v;
+    u1 = u(k, 0);
+    y(k, 0) = v + 0.01 * (r.next() - 0.5);
+  }
+  return y;
+}
+
+const TrainOptionValues kSiso = {{"inputs", "u"}, {"outputs", "y"}, {"rate", "0.25"}};
+
+TrainOptionValues with(TrainOptionValues v, const std::string& name, const std::string& value) {
+  v[name] = value;
+  return v;
+}
+
+}  // namespace
+
+TEST_CASE("--recipe deep sets its options where none is given", "[analysis][recipe]") {
+  const TrainJob deep = make_train_job(with(kSiso, "recipe", "deep"));
+  CHECK(deep.options.init_kind == InitKind::Random);
+  CHECK(deep.options.initial_state == InitialState::Zero);
+  REQUIRE(deep.layers);
+  CHECK(*deep.layers == "16:2:2:tanh,16:2:2:tanh,1:2:2:tanh,1:0:0:identity");
+  CHECK(deep.options.window == 400);
+  CHECK(deep.options.batch_windows == 1);
+  CHECK(deep.options.epochs == 3000);
+  CHECK(deep.options.patience == 500);
+  CHECK(deep.options.max_steps == kDeepRecipeMaxSteps);
+
+  // Two outputs: the last two layers have one neuron per output.
+  TrainOptionValues two = with(with(kSiso, "recipe", "deep"), "outputs", "y,z");
+  CHECK(*make_train_job(two).layers == "16:2:2:tanh,16:2:2:tanh,2:2:2:tanh,2:0:0:identity");
+
+  // Options given beside it win; the ones --layers replaces are refused.
+  CHECK(make_train_job(with(with(kSiso, "recipe", "deep"), "window", "300")).options.window == 300);
+  CHECK_THROWS_AS(make_train_job(with(with(kSiso, "recipe", "deep"), "hidden", "8")), Error);
+
+  // poles: the linear start with the layers' poles from the linear model.
+  const TrainJob poles = make_train_job(with(kSiso, "recipe", "poles"));
+  CHECK(poles.options.init_kind == InitKind::Linear);
+  CHECK(poles.options.linear_poles);
+  CHECK(!poles.layers);
+
+  // linear and auto are the options' own defaults.
+  const TrainJob linear = make_train_job(with(kSiso, "recipe", "linear"));
+  const TrainJob plain = make_train_job(kSiso);
+  CHECK(linear.options.init_kind == InitKind::Linear);
+  CHECK(plain.options.init_kind == InitKind::Linear);
+  CHECK(!plain.layers);
+  CHECK(plain.options.max_steps == 0);
+  CHECK_FALSE(plain.options.linear_poles);
+}
+
+TEST_CASE("--recipe auto chooses only when the command leaves the model to it",
+          "[analysis][recipe]") {
+  CHECK(recipe_is_auto(kSiso));
+  CHECK(recipe_is_auto(with(kSiso, "seed", "7")));
+  CHECK(recipe_is_auto(with(kSiso, "recipe", "auto")));
+  CHECK(recipe_is_auto(with(kSiso, "horizon", "inf")));
+  CHECK_FALSE(recipe_is_auto(with(kSiso, "horizon", "5")));
+  CHECK_FALSE(recipe_is_auto(with(kSiso, "recipe", "linear")));
+  CHECK_FALSE(recipe_is_auto(with(kSiso, "recipe", "deep")));
+  for (const char* name : kRecipeKeys) {
+    INFO(name);
+    CHECK_FALSE(recipe_is_auto(with(kSiso, name, "1")));
+  }
+  // Nothing is trained when the command chose.
+  const Matrix u = held_steps(200, 20, 3);
+  const RecipeChoice given =
+      choose_recipe(with(kSiso, "hidden", "4"), siso(u, linear_system(u, 4), 0.25));
+  CHECK(given.scores.empty());
+  CHECK(given.recipe == "linear");
+  CHECK(given.options == with(kSiso, "hidden", "4"));
+}
+
+TEST_CASE("--max-steps caps the optimizer steps whatever --epochs says", "[analysis][recipe]") {
+  const Matrix u = held_steps(1200, 25, 5);
+  const SequenceSet data = siso(u, linear_system(u, 6), 0.25);
+  TrainOptionValues options = with(with(kSiso, "window", "100"), "batch-windows", "2");
+  options["epochs"] = "50";
+  options["patience"] = "0";
+  options["cv-folds"] = "0";
+  ModelFile model = new_model(make_train_job(options), data, {"m"}, {});
+  const TrainSummary free = fit_model(model, data);
+  CHECK(free.epochs_run == 50);
+  const Index steps_per_epoch = (free.windows + 1) / 2;
+  REQUIRE(steps_per_epoch > 1);
+  // One step short of three epochs' worth still runs the third epoch: at most ceil(N / steps).
+  options["max-steps"] = std::to_string(3 * steps_per_epoch - 1);
+  model = new_model(make_train_job(options), data, {"m"}, {});
+  CHECK(fit_model(model, data).epochs_run == 3);
+  options["max-steps"] = "1";
+  model = new_model(make_train_job(options), data, {"m"}, {});
+  CHECK(fit_model(model, data).epochs_run == 1);
+}
+
+TEST_CASE(
+    "--recipe auto keeps the linear start on a linear system and takes the deep recipe on "
+    "two tanks with an overflow",
+    "[analysis][recipe]") {
+  const Matrix u = held_steps(1024, 25, 11);
+  const RecipeChoice tanks = choose_recipe(kSiso, siso(u, two_tanks(u), 0.25));
+  REQUIRE(tanks.scores.size() == 3);
+  CHECK(tanks.scores[0].recipe == "linear");
+  CHECK(tanks.scores[1].recipe == "poles");
+  CHECK(tanks.scores[2].recipe == "deep");
+  for (const auto& s : tanks.scores) {
+    REQUIRE(s.folds.size() == static_cast<std::size_t>(kRecipeFolds));
+    double mean = 0.0;
+    for (double e : s.folds) {
+      CHECK(std::isfinite(e));
+      CHECK(e >= 0.0);
+      mean += e / kRecipeFolds;
+    }
+    CHECK(s.mean == Approx(mean));
+  }
+  CHECK(tanks.recipe == "deep");
+  CHECK(tanks.scores[2].mean < tanks.scores[0].mean);
+  CHECK(tanks.scores[2].mean < tanks.scores[1].mean);
+  CHECK(tanks.options.at("recipe") == "deep");
+  // The same data and seed choose the same, with the same scores, on any number of threads.
+  const RecipeChoice again = choose_recipe(kSiso, siso(u, two_tanks(u), 0.25), {}, 2);
+  CHECK(again.recipe == tanks.recipe);
+  for (std::size_t r = 0; r < tanks.scores.size(); ++r) {
+    CHECK(again.scores[r].folds == tanks.scores[r].folds);
+  }
+
+  const RecipeChoice linear = choose_recipe(kSiso, siso(u, linear_system(u, 12), 0.25));
+  REQUIRE(linear.scores.size() == 3);
+  CHECK(linear.recipe == "linear");
+  CHECK(linear.options.at("recipe") == "linear");
+}
