@@ -742,6 +742,7 @@ nlohmann::json model_json(const an::ModelFile& model, bool with_coefficients) {
           {"exclude", model.info.value("exclude", nlohmann::json::array())},
           {"training", model.info.value("summary", nlohmann::json())},
           {"online", model.info.value("online", nlohmann::json())},
+          {"recipe", model.info.value("recipe", nlohmann::json())},
           {"seed", model.options.seed},
           {"epochs", model.options.epochs},
           {"optimizer", an::to_string(model.options.optimizer)},
@@ -798,6 +799,17 @@ void show_one_model(const std::string& path, const an::ModelFile& model) {
             << j["parameters"].get<long long>() << " parameters, max |pole| "
             << fixed(j["max_pole"].get<double>(), 4)
             << "\n  layers (train --layers): " << j["layers_spec"].get<std::string>() << '\n';
+  if (j["recipe"].is_object() && j["recipe"].value("selected", false)) {
+    std::cout << "  recipe " << j["recipe"].value("chosen", std::string("?")) << ", chosen by "
+              << j["recipe"].value("folds", 0) << "-fold cross-validation (held-out error";
+    bool first = true;
+    for (const auto& [name, score] : j["recipe"]["scores"].items()) {
+      std::cout << (first ? " " : ", ") << name << ' '
+                << (score["mean"].is_number() ? fixed(score["mean"].get<double>(), 6) : "-");
+      first = false;
+    }
+    std::cout << ")\n";
+  }
   int index = 0;
   bool in_bypass = false;
   for (const auto& layer : j["layers"]) {
