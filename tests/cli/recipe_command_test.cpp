@@ -1,0 +1,114 @@
+// train --recipe (docs/engine.md, "Recipes") through the real binary on a short simulated
+// mission: the choice auto makes and where it is recorded, and when it is not made.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+
+#include "support.hpp"
+
+using anemone::test::run_anemone;
+
+namespace {
+
+struct Fixture {
+  anemone::test::TempDir dir;
+  std::string db = (dir / "recipe.db").string();
+  Fixture() {
+    auto r = run_anemone({"--db", db, "-q", "simulate", "--plan", "transit", "--mission", "m",
+                          "--duration", "40", "--seed", "3"});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+  }
+  // train on the depth channel alone (a single-output system), with `extra` options.
+  anemone::test::RunResult train(const std::string& out, std::vector<std::string> extra,
+                                 bool quiet = true) const {
+    std::vector<std::string> args = {"--db",     db,      "train",     "--mission", "m",
+                                     "--inputs", "tau_z", "--outputs", "depth",     "--rate",
+                                     "10",       "--out", out,         "--json"};
+    if (quiet) args.insert(args.begin() + 2, "-q");
+    args.insert(args.end(), extra.begin(), extra.end());
+    return run_anemone(args);
+  }
+};
+
+Fixture& fixture() {
+  static Fixture f;
+  return f;
+}
+
+}  // namespace
+
+TEST_CASE("train with its defaults chooses a recipe by cross-validation and records why",
+          "[cli][model][recipe]") {
+  auto& f = fixture();
+  const std::string model = (f.dir / "auto.model").string();
+  auto r = f.train(model, {}, false);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.err, Catch::Contains("choosing the recipe (linear, poles or deep)") &&
+                        Catch::Contains("recipe deep, fold 3/3: held-out error"));
+  const auto j = nlohmann::json::parse(r.out);
+  REQUIRE(j.contains("recipe"));
+  const auto& recipe = j["recipe"];
+  CHECK(recipe["selected"] == true);
+  CHECK(recipe["folds"] == 3);
+  const std::string chosen = recipe["chosen"];
+  double lowest = 1e300;
+  std::string argmin;
+  for (const char* name : {"linear", "poles", "deep"}) {
+    INFO(name);
+    REQUIRE(recipe["scores"].contains(name));
+    const auto& s = recipe["scores"][name];
+    REQUIRE(s["folds"].size() == 3);
+    if (s["mean"].get<double>() < lowest) {
+      lowest = s["mean"].get<double>();
+      argmin = name;
+    }
+  }
+  CHECK(chosen == argmin);  // the lowest mean (a tie keeps the earlier: strict < above)
+  // The model is the chosen recipe's: model show says so, in text and JSON.
+  auto show = run_anemone({"model", "show", model, "--json"});
+  REQUIRE(show.exit_code == 0);
+  CHECK(nlohmann::json::parse(show.out)["recipe"] == recipe);
+  show = run_anemone({"model", "show", model});
+  CHECK_THAT(show.out, Catch::Contains("recipe " + chosen + ", chosen by 3-fold"));
+  const std::string layers =
+      nlohmann::json::parse(run_anemone({"model", "show", model, "--json"}).out)["layers_spec"];
+  if (chosen == "deep") {
+    CHECK(layers == "16:2:2:tanh,16:2:2:tanh,1:2:2:tanh,1:0:0:identity");
+  } else {
+    CHECK_THAT(layers, Catch::Contains("+"));  // the linear start's bypass
+  }
+}
+
+TEST_CASE("a recipe is not chosen when the command gives the model or a horizon",
+          "[cli][model][recipe]") {
+  auto& f = fixture();
+  const std::string model = (f.dir / "given.model").string();
+  for (const std::vector<std::string>& extra : {std::vector<std::string>{"--recipe", "linear"},
+                                                {"--hidden", "4"},
+                                                {"--horizon", "5"},
+                                                {"--epochs", "5"}}) {
+    INFO(extra[0]);
+    auto r = f.train(model, extra);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK_FALSE(nlohmann::json::parse(r.out).contains("recipe"));
+  }
+  // --recipe deep: its network, options beside it winning; --hidden beside it refused.
+  auto r = f.train(model, {"--recipe", "deep", "--epochs", "5"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto j = nlohmann::json::parse(r.out);
+  CHECK_FALSE(j.contains("recipe"));
+  CHECK(j["epochs_run"].get<int>() <= 5);
+  const auto shown = nlohmann::json::parse(run_anemone({"model", "show", model, "--json"}).out);
+  CHECK(shown["layers_spec"] == "16:2:2:tanh,16:2:2:tanh,1:2:2:tanh,1:0:0:identity");
+  r = f.train((f.dir / "refused.model").string(), {"--recipe", "deep", "--hidden", "8"});
+  CHECK(r.exit_code != 0);
+  CHECK_THAT(r.err, Catch::Contains("--recipe deep sets --layers"));
+  CHECK_FALSE(std::filesystem::exists(f.dir / "refused.model"));
+}
