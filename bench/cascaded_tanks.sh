@@ -1,22 +1,24 @@
 #!/usr/bin/env bash
 # Cascaded Tanks benchmark (nonlinearbenchmark.org) from scratch: import the estimation and
-# validation sequences, train seed ensembles of the dynamic network on the estimation sequence
-# only, simulate each ensemble in free run over the validation input (the mean of its members'
-# outputs, `eval --model ... --model ...`) and report the validation RMSE in volts (first 5
-# samples = 20 s excluded, the literature's state-initialisation window).
+# validation sequences, train on the estimation sequence only with train's defaults (which
+# choose their recipe by cross-validation on the estimation data: docs/engine.md, "Recipes"),
+# simulate in free run over the validation input and report the validation RMSE in volts (first
+# 5 samples = 20 s excluded, the literature's state-initialisation window, eval's default).
 #
 #   bench/cascaded_tanks.sh OUT_DIR
 #
-# "Seed N" (N = 1, 2, 3) is an ensemble of K networks trained with the seeds N*100+1 ..
-# N*100+K (seed 1: 101..10K; seed 2: 201..20K; ...), so the three ensembles share no member.
-# Uses the `anemone` named by $ANEMONE (default: build/cli/anemone in the repository) and the
-# data in ../shared/data (relative to the repository root; $ANEMONE_DATA_DIR overrides). Writes
-# OUT_DIR/ct.db, OUT_DIR/model_seed<N>_<j>.model (member j = 1..K of ensemble N),
-# OUT_DIR/eval_seed<N>.json and OUT_DIR/predictions_seed<N>.csv (all 1024 validation rows,
-# `warmup` = 1 on the first 5, `y_model` = the ensemble's mean output).
+# Per seed N (1, 2, 3): a single network (`train --seed N`) and an ensemble of K networks in one
+# file (`train --seeds N01-N16` for K = 16: seeds N*100+1 .. N*100+K, so the three ensembles
+# share no member; eval and predict use the mean of their outputs). Uses the `anemone` named by
+# $ANEMONE (default: build/cli/anemone in the repository) and the data in ../shared/data
+# (relative to the repository root; $ANEMONE_DATA_DIR overrides). Writes OUT_DIR/ct.db,
+# OUT_DIR/single_seed<N>.model, OUT_DIR/ensemble_seed<N>.model, OUT_DIR/eval_seed<N>.json (the
+# ensemble's), OUT_DIR/predictions_seed<N>.csv (the ensemble's, all 1024 validation rows,
+# `warmup` = 1 on the first 5, `y_model` = the ensemble's mean output) and
+# OUT_DIR/predictions_single_seed<N>.csv (the single network's).
 #
-# The settings below were chosen on the estimation sequence alone (bench/RESULTS.md, section
-# Cascaded Tanks, says how): the validation sequence is used only for the numbers printed here.
+# Nothing here is tuned: the defaults were chosen on training data only (bench/RESULTS.md,
+# "Recipes"); the validation sequence is used only for the numbers printed here.
 set -euo pipefail
 
 if [[ $# -ne 1 ]]; then
@@ -49,10 +51,7 @@ rm -f "$db" "$db-wal" "$db-shm"
 # `members` networks (K = 16: the smallest K within 0.01 V of the best fold CV of K up to 48).
 # `--init random`: the recipe was chosen by that CV with random starts (before the linear start
 # existed), and is kept as chosen.
-settings=(--inputs u --outputs y --rate 0.25 --init random
-  --layers 16:2:2:tanh,16:2:2:tanh,1:2:2:tanh,1:0:0:identity
-  --optimizer adam --lr 0.005 --epochs 3000 --patience 500
-  --window 400 --train-warmup 50 --batch-windows 1 --val-fraction 0.2 --clip 10)
+settings=(--inputs u --outputs y --rate 0.25)
 members=16
 seeds=(1 2 3)
 
@@ -71,38 +70,50 @@ csv_rmse() {
 # One number from the eval's text table: the RMSE column of the row named $2.
 table_rmse() { awk -v name="$2" '$1 == name && $2 == "y" { print $3 }' "$1"; }
 
-printf '%-6s %-14s %12s %10s %14s %9s\n' seed "member seeds" "RMSE (V)" samples "mean best ep" seconds
-sum=0
-for seed in "${seeds[@]}"; do
-  t0=$SECONDS
-  models=()
-  epochs_sum=0
-  for ((j = 1; j <= members; ++j)); do
-    member_seed=$((seed * 100 + j))
-    model="$out/model_seed${seed}_$j.model"
-    "$anemone" --db "$db" -q train --mission est "${settings[@]}" --seed "$member_seed" --json \
-      --out "$model" >"$out/train_seed${seed}_$j.json"
-    rm -f "$model.checkpoint"
-    epochs=$(grep -o '"best_epoch": *[0-9]*' "$out/train_seed${seed}_$j.json" | grep -o '[0-9]*$')
-    epochs_sum=$((epochs_sum + epochs))
-    models+=(--model "$model")
-  done
-  "$anemone" --db "$db" -q eval "${models[@]}" --mission val --json \
-    --export-predictions "$out/predictions_seed$seed.csv" >"$out/eval_seed$seed.json"
-  "$anemone" --db "$db" -q eval "${models[@]}" --mission val >"$out/eval_seed$seed.txt"
-  rows=$(($(wc -l <"$out/predictions_seed$seed.csv") - 1))
+# Evaluates $1 (a model file) on the validation sequence into $2 (predictions CSV) and $3 (eval
+# JSON); prints the RMSE recomputed from the CSV and the evaluated rows.
+evaluate() {
+  "$anemone" --db "$db" -q eval --model "$1" --mission val --json --export-predictions "$2" >"$3"
+  local rows=$(($(wc -l <"$2") - 1))
   if [[ $rows -ne 1024 ]]; then
-    echo "$0: predictions_seed$seed.csv has $rows rows, expected 1024" >&2
+    echo "$0: $2 has $rows rows, expected 1024" >&2
     exit 1
   fi
-  read -r rmse n < <(csv_rmse "$out/predictions_seed$seed.csv")
-  printf '%-6s %-14s %12s %10s %14s %9s\n' "$seed" "$((seed * 100 + 1))..$((seed * 100 + members))" \
-    "$rmse" "$n" "$((epochs_sum / members))" "$((SECONDS - t0))"
-  sum=$(awk -v a="$sum" -v b="$rmse" 'BEGIN { printf "%.6f", a + b }')
+  csv_rmse "$2"
+}
+recipe() { python3 -c 'import json, sys; print(json.load(open(sys.argv[1])).get("recipe", {}).get("chosen", "-"))' "$1"; }
+
+printf '%-5s %-8s %-12s %10s %8s %8s\n' seed model "seeds" "RMSE (V)" recipe seconds
+single_sum=0
+ensemble_sum=0
+for seed in "${seeds[@]}"; do
+  t0=$SECONDS
+  model="$out/single_seed$seed.model"
+  "$anemone" --db "$db" -q train --mission est "${settings[@]}" --seed "$seed" --json \
+    --out "$model" >"$out/train_single_seed$seed.json"
+  rm -f "$model.checkpoint"
+  read -r rmse _ < <(evaluate "$model" "$out/predictions_single_seed$seed.csv" \
+    "$out/eval_single_seed$seed.json")
+  printf '%-5s %-8s %-12s %10s %8s %8s\n' "$seed" single "$seed" "$rmse" \
+    "$(recipe "$out/train_single_seed$seed.json")" "$((SECONDS - t0))"
+  single_sum=$(awk -v a="$single_sum" -v b="$rmse" 'BEGIN { printf "%.6f", a + b }')
+
+  t0=$SECONDS
+  first=$((seed * 100 + 1))
+  last=$((seed * 100 + members))
+  model="$out/ensemble_seed$seed.model"
+  "$anemone" --db "$db" -q train --mission est "${settings[@]}" --seeds "$first-$last" --json \
+    --out "$model" >"$out/train_ensemble_seed$seed.json"
+  read -r rmse n < <(evaluate "$model" "$out/predictions_seed$seed.csv" "$out/eval_seed$seed.json")
+  printf '%-5s %-8s %-12s %10s %8s %8s\n' "$seed" ensemble "$first..$last" "$rmse" \
+    "$(recipe "$out/train_ensemble_seed$seed.json")" "$((SECONDS - t0))"
+  ensemble_sum=$(awk -v a="$ensemble_sum" -v b="$rmse" 'BEGIN { printf "%.6f", a + b }')
 done
-mean=$(awk -v s="$sum" -v n="${#seeds[@]}" 'BEGIN { printf "%.4f", s / n }')
-arx=$(table_rmse "$out/eval_seed${seeds[0]}.txt" arx)
-echo "mean RMSE over the ensembles (seeds) ${seeds[*]}, $members networks each: $mean V"
+"$anemone" --db "$db" -q eval --model "$out/single_seed1.model" --mission val >"$out/eval_seed1.txt"
+single=$(awk -v s="$single_sum" -v n="${#seeds[@]}" 'BEGIN { printf "%.4f", s / n }')
+ensemble=$(awk -v s="$ensemble_sum" -v n="${#seeds[@]}" 'BEGIN { printf "%.4f", s / n }')
+arx=$(table_rmse "$out/eval_seed1.txt" arx)
+echo "mean RMSE over seeds ${seeds[*]} ($n validation samples each): single network $single V, ensembles of $members $ensemble V"
 echo "ARX (anemone, orders by AIC, same protocol): $arx V"
 echo "published: GRU 0.396, NARX 0.413, NLSS2 0.343, ARX 0.685 V; dynoNet WH here 0.405/0.292/0.302 V"
 echo "total $((SECONDS - start)) s"

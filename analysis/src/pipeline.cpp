@@ -159,7 +159,8 @@ const std::vector<std::pair<std::string, std::string>>& deep_recipe_items() {
       {"batch-windows", "1"},
       {"epochs", "3000"},
       {"patience", "500"},
-      {"max-steps", std::to_string(kDeepRecipeMaxSteps)}};
+      {"max-steps", std::to_string(kDeepRecipeMaxSteps)},
+      {"cv-folds", "3"}};
   return items;
 }
 

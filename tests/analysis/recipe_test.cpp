@@ -96,6 +96,7 @@ TEST_CASE("--recipe deep sets its options where none is given", "[analysis][reci
   CHECK(deep.options.epochs == 3000);
   CHECK(deep.options.patience == 500);
   CHECK(deep.options.max_steps == kDeepRecipeMaxSteps);
+  CHECK(deep.options.cv_folds == 3);
 
   // Two outputs: the last two layers have one neuron per output.
   TrainOptionValues two = with(with(kSiso, "recipe", "deep"), "outputs", "y,z");
