@@ -968,19 +968,37 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
     job.options.threads = threads;
     RecipeChoice::Score score{recipe, {}, 0.0};
     for (int f = 0; f < kRecipeFolds; ++f) {
-      if (train[f].segments() == 0) continue;
-      ModelFile model = new_model(job, train[f], {}, {}, &baselines);
-      TrainCallbacks fold_callbacks;
-      fold_callbacks.on_epoch = callbacks.on_epoch;
-      if (fit_model(model, train[f], fold_callbacks).status == TrainStatus::Interrupted) {
-        choice.interrupted = true;
-        return choice;
+      std::string failed;
+      double error = std::numeric_limits<double>::infinity();
+      if (train[f].segments() == 0) {
+        failed = "no training data";
+      } else {
+        try {
+          ModelFile model = new_model(job, train[f], {}, {}, &baselines);
+          TrainCallbacks fold_callbacks;
+          fold_callbacks.on_epoch = callbacks.on_epoch;
+          const TrainSummary s = fit_model(model, train[f], fold_callbacks);
+          if (s.status == TrainStatus::Interrupted) {
+            choice.interrupted = true;
+            return choice;
+          }
+          if (s.status == TrainStatus::NoData) {
+            failed = s.message;
+          } else {
+            error = heldout_error(model, data, held[f], job.horizon_s, sd);
+          }
+        } catch (const Error& e) {
+          failed = e.what();
+        }
       }
-      score.folds.push_back(heldout_error(model, data, held[f], job.horizon_s, sd));
+      // A recipe that cannot train on a fold leaves nothing to compare: linear, as without folds.
+      if (!failed.empty()) choice.undecided = true;
+      score.folds.push_back(error);
       if (callbacks.log) {
         callbacks.log("recipe " + std::string(recipe) + ", fold " + std::to_string(f + 1) + "/" +
-                      std::to_string(kRecipeFolds) + ": held-out error " +
-                      format_fixed(score.folds.back(), 6));
+                      std::to_string(kRecipeFolds) + ": " +
+                      (failed.empty() ? "held-out error " + format_fixed(error, 6)
+                                      : "not trained (" + failed + ")"));
       }
     }
     for (double e : score.folds) score.mean += e / static_cast<double>(score.folds.size());
@@ -990,7 +1008,7 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
   // The lowest mean; a tie keeps the earlier recipe of kRecipes (linear first).
   double best = choice.scores[0].mean;
   choice.recipe = "linear";
-  for (std::size_t r = 1; r < choice.scores.size(); ++r) {
+  for (std::size_t r = 1; r < choice.scores.size() && !choice.undecided; ++r) {
     if (choice.scores[r].mean < best) {
       best = choice.scores[r].mean;
       choice.recipe = choice.scores[r].recipe;
@@ -1013,6 +1031,7 @@ nlohmann::json recipe_choice_json(const RecipeChoice& choice) {
   }
   return {{"chosen", choice.recipe},
           {"selected", !choice.scores.empty()},
+          {"undecided", choice.undecided},
           {"folds", choice.scores.empty() ? 0 : kRecipeFolds},
           {"scores", scores},
           {"seconds", choice.seconds}};

@@ -131,7 +131,12 @@ void print_train_summary(const an::ModelFile& model, const an::TrainSummary& sum
 an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionValues& options,
                                       const an::SequenceSet& data, int threads,
                                       logger::StopSignals& signals, std::string& stop_reason) {
-  if (!an::recipe_is_auto(options)) return {options, "linear", {}, false, 0.0};
+  if (!an::recipe_is_auto(options)) {
+    an::RecipeChoice given;
+    given.options = options;
+    given.recipe = "linear";
+    return given;
+  }
   ctx.log("choosing the recipe (linear, poles or deep) by " + std::to_string(an::kRecipeFolds) +
           "-fold cross-validation on the training data (--recipe linear|poles|deep skips this)");
   an::TrainCallbacks callbacks;
@@ -150,7 +155,8 @@ an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionV
     line +=
         (&score == &choice.scores.front() ? " " : ", ") + score.recipe + " " + fixed(score.mean, 6);
   }
-  ctx.log(line + " (" + duration_text(choice.seconds) + ")");
+  ctx.log(line + " (" + duration_text(choice.seconds) + ")" +
+          (choice.undecided ? "; a recipe could not train on every fold, so linear" : ""));
   return choice;
 }
 

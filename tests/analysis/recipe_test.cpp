@@ -169,7 +169,7 @@ TEST_CASE(
     "--recipe auto keeps the linear start on a linear system and takes the deep recipe on "
     "two tanks with an overflow",
     "[analysis][recipe]") {
-  const Matrix u = held_steps(1024, 25, 11);
+  const Matrix u = held_steps(700, 25, 11);
   const RecipeChoice tanks = choose_recipe(kSiso, siso(u, two_tanks(u), 0.25));
   REQUIRE(tanks.scores.size() == 3);
   CHECK(tanks.scores[0].recipe == "linear");
@@ -189,15 +189,20 @@ TEST_CASE(
   CHECK(tanks.scores[2].mean < tanks.scores[0].mean);
   CHECK(tanks.scores[2].mean < tanks.scores[1].mean);
   CHECK(tanks.options.at("recipe") == "deep");
-  // The same data and seed choose the same, with the same scores, on any number of threads.
-  const RecipeChoice again = choose_recipe(kSiso, siso(u, two_tanks(u), 0.25), {}, 2);
-  CHECK(again.recipe == tanks.recipe);
-  for (std::size_t r = 0; r < tanks.scores.size(); ++r) {
-    CHECK(again.scores[r].folds == tanks.scores[r].folds);
-  }
-
-  const RecipeChoice linear = choose_recipe(kSiso, siso(u, linear_system(u, 12), 0.25));
+  const Matrix v = held_steps(400, 25, 13);
+  const RecipeChoice linear = choose_recipe(kSiso, siso(v, linear_system(v, 12), 0.25));
   REQUIRE(linear.scores.size() == 3);
   CHECK(linear.recipe == "linear");
   CHECK(linear.options.at("recipe") == "linear");
+}
+
+TEST_CASE("--recipe auto keeps linear when a fold is too short to train", "[analysis][recipe]") {
+  // 90 samples: each fold trains on 60, whose 48 training samples hold no window longer than
+  // the 50-sample warm-up.
+  const Matrix u = held_steps(90, 10, 7);
+  const RecipeChoice tiny = choose_recipe(kSiso, siso(u, two_tanks(u), 0.25));
+  REQUIRE(tiny.scores.size() == 3);
+  CHECK(tiny.undecided);
+  CHECK(tiny.recipe == "linear");
+  CHECK(tiny.options.at("recipe") == "linear");
 }

@@ -217,6 +217,9 @@ struct RecipeChoice {
   };
   std::vector<Score> scores;
   bool interrupted = false;  // a callback stopped it: `options` is not chosen
+  // Some recipe could not train on some fold (too little data: no window longer than the
+  // warm-up, or an error): nothing to compare, so linear, as the options' defaults.
+  bool undecided = false;
   double seconds = 0.0;
 };
 
@@ -226,7 +229,8 @@ struct RecipeChoice {
 // scores each on its held-out block as `eval` would (free run from the model's initial state
 // with eval's default warm-up, anchored windows of the given --horizon): the mean over the
 // output channels of (RMSE / the channel's standard deviation over `data`)^2, averaged over the
-// folds. The lowest mean wins; a tie keeps the earlier of kRecipes (linear first). Otherwise
+// folds. The lowest mean wins; a tie keeps the earlier of kRecipes (linear first). When a recipe
+// cannot train on a fold (too little data), linear (`undecided`). Otherwise
 // returns `given` unchanged. Every choice is seeded (--seed): the same data and options choose the
 // same recipe, with any number of `threads`.
 RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& data,
