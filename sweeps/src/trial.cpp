@@ -242,6 +242,7 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
         throw Error("trial " + trial.key.substr(0, 12) + ": the model to start from is missing");
       an::warm_start(model, *init);  // as `train --warm-start` does
     }
+    if (!recipe.scores.empty()) model.info["recipe"] = an::recipe_choice_json(recipe);
     phases.lap("model_s");
     an::TrainCallbacks train_callbacks;
     if (callbacks.on_epoch) {

@@ -443,6 +443,63 @@ test = ["approach"]
   }
 }
 
+TEST_CASE("a trial that gives no architecture chooses its recipe as its train command does",
+          "[cli][sweep][recipe]") {
+  anemone::test::TempDir dir;
+  const std::string missions = (anemone::test::source_dir() / "sample_missions").string();
+  anemone::test::write_file(dir / "auto.toml", R"(name = "auto"
+[data]
+missions = ["transit", "approach"]
+inputs = ["tau_z"]
+outputs = ["depth"]
+rate = 10
+[[data.import]]
+mission = "transit"
+mapping = ")" + missions + R"(/mappings/sample_rov.toml"
+dir = ")" + missions + R"(/transit"
+[[data.import]]
+mission = "approach"
+mapping = ")" + missions + R"(/mappings/sample_rov.toml"
+dir = ")" + missions + R"(/approach"
+[grid]
+anchor-stride = [1]
+[cv]
+scheme = "train_test"
+train = ["transit"]
+test = ["approach"]
+seeds = [1]
+[eval]
+horizons = ["inf"]
+)");
+  const auto db = dir / "a.db";
+  anemone::test::run_json(
+      {"--db", db.string(), "sweep", "run", (dir / "auto.toml").string(), "--json"});
+  const auto trials = sweep_results(db)["trials"];
+  REQUIRE(trials.size() == 1);
+  REQUIRE(trials[0]["state"] == "done");
+  const std::string key = trials[0]["key"];
+  const std::string trial_model = (dir / "trial.model").string();
+  auto r = run_anemone(
+      {"--db", db.string(), "-q", "sweep", "export-model", "--trial", key, "--out", trial_model});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  // The trial's command, as the sweep records it.
+  const std::string command_model = (dir / "command.model").string();
+  r = run_anemone({"--db", db.string(), "-q", "train", "--mission", "transit", "--inputs", "tau_z",
+                   "--outputs", "depth", "--rate", "10", "--anchor-stride", "1", "--seed", "1",
+                   "--out", command_model});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto trial = anemone::test::run_json({"model", "show", trial_model, "--json"});
+  const auto command = anemone::test::run_json({"model", "show", command_model, "--json"});
+  REQUIRE(trial["recipe"].is_object());
+  CHECK(trial["recipe"]["selected"] == true);
+  CHECK(trial["recipe"]["chosen"] == command["recipe"]["chosen"]);
+  CHECK(trial["recipe"]["scores"] == command["recipe"]["scores"]);
+  CHECK(trial["layers_spec"] == command["layers_spec"]);
+  CHECK(trial["layers"] == command["layers"]);  // every coefficient
+}
+
 TEST_CASE("a sweep spec with an unknown key is refused naming the key and its line",
           "[cli][sweep]") {
   anemone::test::TempDir dir;
