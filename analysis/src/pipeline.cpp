@@ -643,6 +643,9 @@ TrainJob make_train_job(const TrainOptionValues& given) {
         "--initial-state observer needs --init linear (the observer runs the linear "
         "bypass)");
   }
+  if (o.linear_poles && o.init_kind != InitKind::Linear) {
+    throw Error("--layer-poles linear needs --init linear (the poles come from the linear start)");
+  }
   if (o.init_kind == InitKind::Linear && job.trainer == TrainerKind::Online) {
     throw Error(
         "--init linear needs the batch trainer (the online trainer starts with "

@@ -111,6 +111,8 @@ TEST_CASE("--recipe deep sets its options where none is given", "[analysis][reci
   CHECK(poles.options.init_kind == InitKind::Linear);
   CHECK(poles.options.linear_poles);
   CHECK(!poles.layers);
+  CHECK_THROWS_WITH(make_train_job(with(with(kSiso, "recipe", "poles"), "init", "random")),
+                    Catch::Contains("--layer-poles linear needs --init linear"));
 
   // linear and auto are the options' own defaults.
   const TrainJob linear = make_train_job(with(kSiso, "recipe", "linear"));
