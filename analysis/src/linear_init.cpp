@@ -143,8 +143,9 @@ void seed_layer_poles(DynamicNetwork& network) {
     throw Error("the network has no linear bypass (train --init linear builds one)");
   const int ny = network.outputs(), group = network.inputs() + 1;
   const int first = network.bypass_begin();
+  if (ny < 1) return;
   for (int l = 0; l < first; ++l) {
-    const Layer& L = network.layers()[static_cast<std::size_t>(l)];
+    const Layer L = network.layers()[static_cast<std::size_t>(l)];  // a copy: set below
     const Index P = L.spec.P;
     if (P == 0) continue;
     Matrix A = L.A, B = L.B;

@@ -167,7 +167,7 @@ const std::vector<std::pair<std::string, std::string>>& deep_recipe_items() {
 std::string deep_recipe_text() {
   std::string text;
   for (const auto& [name, value] : deep_recipe_items()) {
-    text += (text.empty() ? "--" : " --") + name + " " + value;
+    text.append(text.empty() ? "--" : " --").append(name).append(" ").append(value);
   }
   return text;
 }
