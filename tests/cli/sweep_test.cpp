@@ -31,6 +31,17 @@ std::filesystem::path small_spec() {
   return anemone::test::source_dir() / "sample_missions/sweeps/small.toml";
 }
 
+// The [[data.import]] entries of the committed sample missions, for a spec's [data] table.
+std::string sample_imports() {
+  const std::string missions = (anemone::test::source_dir() / "sample_missions").string();
+  std::string out;
+  for (const std::string m : {"transit", "approach"}) {
+    out += "[[data.import]]\nmission = \"" + m + "\"\nmapping = \"" + missions +
+           "/mappings/sample_rov.toml\"\ndir = \"" + missions + "/" + m + "\"\n";
+  }
+  return out;
+}
+
 // Splits a command line written by train_command (no quoting needed for the sample missions).
 std::vector<std::string> words(const std::string& line) {
   std::istringstream in(line);
@@ -400,20 +411,11 @@ TEST_CASE("random SIGKILLs of a sweep never lose or duplicate a trial and change
 TEST_CASE("a configuration that diverges ends failed with its reason and the rest finish",
           "[cli][sweep]") {
   anemone::test::TempDir dir;
-  const std::string missions = (anemone::test::source_dir() / "sample_missions").string();
   anemone::test::write_file(dir / "bad.toml", R"(name = "bad"
 [data]
 missions = ["transit", "approach"]
 rate = 10
-[[data.import]]
-mission = "transit"
-mapping = ")" + missions + R"(/mappings/sample_rov.toml"
-dir = ")" + missions + R"(/transit"
-[[data.import]]
-mission = "approach"
-mapping = ")" + missions + R"(/mappings/sample_rov.toml"
-dir = ")" + missions + R"(/approach"
-[train]
+)" + sample_imports() + R"([train]
 epochs = 20
 clip = 0
 window = 200
@@ -446,22 +448,13 @@ test = ["approach"]
 TEST_CASE("a trial that gives no architecture chooses its recipe as its train command does",
           "[cli][sweep][recipe]") {
   anemone::test::TempDir dir;
-  const std::string missions = (anemone::test::source_dir() / "sample_missions").string();
   anemone::test::write_file(dir / "auto.toml", R"(name = "auto"
 [data]
 missions = ["transit", "approach"]
 inputs = ["tau_z"]
 outputs = ["depth"]
 rate = 10
-[[data.import]]
-mission = "transit"
-mapping = ")" + missions + R"(/mappings/sample_rov.toml"
-dir = ")" + missions + R"(/transit"
-[[data.import]]
-mission = "approach"
-mapping = ")" + missions + R"(/mappings/sample_rov.toml"
-dir = ")" + missions + R"(/approach"
-[grid]
+)" + sample_imports() + R"([grid]
 anchor-stride = [1]
 [cv]
 scheme = "train_test"
@@ -516,20 +509,11 @@ TEST_CASE("a sweep spec with an unknown key is refused naming the key and its li
 TEST_CASE("a per-mission sweep reports how each mission's best configuration transfers",
           "[cli][sweep]") {
   anemone::test::TempDir dir;
-  const std::string missions = (anemone::test::source_dir() / "sample_missions").string();
   anemone::test::write_file(dir / "per.toml", R"(name = "per"
 [data]
 missions = ["transit", "approach"]
 rate = 10
-[[data.import]]
-mission = "transit"
-mapping = ")" + missions + R"(/mappings/sample_rov.toml"
-dir = ")" + missions + R"(/transit"
-[[data.import]]
-mission = "approach"
-mapping = ")" + missions + R"(/mappings/sample_rov.toml"
-dir = ")" + missions + R"(/approach"
-[train]
+)" + sample_imports() + R"([train]
 epochs = 5
 window = 200
 [grid]
@@ -576,26 +560,12 @@ namespace {
 
 // A fast spec on the committed sample missions; `extra` is appended.
 std::string fast_spec(const std::string& extra) {
-  const std::string missions = (anemone::test::source_dir() / "sample_missions").string();
   return R"(name = "fast"
 [data]
 missions = ["transit", "approach"]
 rate = 10
-[[data.import]]
-mission = "transit"
-mapping = ")" +
-         missions + R"(/mappings/sample_rov.toml"
-dir = ")" +
-         missions +
-         R"(/transit"
-[[data.import]]
-mission = "approach"
-mapping = ")" +
-         missions + R"(/mappings/sample_rov.toml"
-dir = ")" +
-         missions +
-         R"(/approach"
-[train]
+)" + sample_imports() +
+         R"([train]
 epochs = 5
 window = 200
 [grid]
