@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <numeric>
 
 #include "anemone/analysis/linear_init.hpp"
@@ -289,6 +290,20 @@ namespace {
 TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>& data,
                             const TrainOptions& options, TrainerState& state,
                             const EpochCallback& on_epoch);
+
+// `on_epoch` for an inner run (a random start, a fold, the folds' final run): each report
+// labelled by `label` with where it belongs; the state passed on only when `checkpointable`
+// (the starts and folds run again on resume, so they pass an empty one). Empty stays empty.
+EpochCallback relabel(const EpochCallback& on_epoch, std::function<void(EpochReport&)> label,
+                      bool checkpointable) {
+  if (!on_epoch) return {};
+  return [&on_epoch, label = std::move(label), checkpointable](const EpochReport& report,
+                                                               const TrainerState& s) {
+    EpochReport labelled = report;
+    label(labelled);
+    return on_epoch(labelled, checkpointable ? s : TrainerState{});
+  };
+}
 }  // namespace
 
 TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& data,
@@ -353,14 +368,14 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
       candidate.initialize(draw, options.init);
       if (has_linear_bypass(candidate.spec())) silence_bypass(candidate);
       TrainerState s;
-      const TrainSummary r =
-          train_batch(candidate, data, o, s, [&](const EpochReport& report, const TrainerState&) {
-            if (!on_epoch) return true;
-            EpochReport relabelled = report;
-            relabelled.start = k;
-            relabelled.starts = options.restarts;
-            return on_epoch(relabelled, TrainerState{});
-          });
+      const TrainSummary r = train_batch(candidate, data, o, s,
+                                         relabel(
+                                             on_epoch,
+                                             [&](EpochReport& report) {
+                                               report.start = k;
+                                               report.starts = options.restarts;
+                                             },
+                                             false));
       if (r.status == TrainStatus::Interrupted) {
         summary.status = TrainStatus::Interrupted;
         summary.message = "stopped in random start " + std::to_string(k) + " of " +
@@ -586,14 +601,14 @@ TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>
     o.val_folds = options.cv_folds;
     o.val_fold = f;
     TrainerState s;
-    const TrainSummary r =
-        train_batch(fold, data, o, s, [&](const EpochReport& report, const TrainerState&) {
-          if (!on_epoch) return true;
-          EpochReport relabelled = report;
-          relabelled.fold = f + 1;
-          relabelled.folds = options.cv_folds;
-          return on_epoch(relabelled, TrainerState{});
-        });
+    const TrainSummary r = train_batch(fold, data, o, s,
+                                       relabel(
+                                           on_epoch,
+                                           [&](EpochReport& report) {
+                                             report.fold = f + 1;
+                                             report.folds = options.cv_folds;
+                                           },
+                                           false));
     if (r.status == TrainStatus::Interrupted) {
       TrainSummary summary;
       summary.status = TrainStatus::Interrupted;
@@ -653,15 +668,11 @@ TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>
   final_options.min_steps = 0;
   final_options.max_steps = 0;
   final_options.epochs = std::max(chosen, 1);
-  EpochCallback final_callback;
-  if (on_epoch) {
-    final_callback = [&](const EpochReport& report, const TrainerState& s) {
-      EpochReport relabelled = report;
-      relabelled.folds = options.cv_folds;  // fold 0: the final run
-      return on_epoch(relabelled, s);
-    };
-  }
-  TrainSummary summary = train_batch(network, data, final_options, state, final_callback);
+  // Fold 0 of `folds`: the final run, checkpointable.
+  TrainSummary summary = train_batch(
+      network, data, final_options, state,
+      relabel(
+          on_epoch, [&](EpochReport& report) { report.folds = options.cv_folds; }, true));
   if (chosen == 0) {
     // Trained one epoch for the summary's counts; the start is what the folds chose.
     network.set_parameters(start);

@@ -886,37 +886,30 @@ TrainSummary fit_model(ModelFile& model, const SequenceSet& data, const TrainCal
 namespace {
 
 // Block `fold` of `folds` consecutive blocks of the samples (counted over the segments in order):
-// the rest as `train` (pieces keep their segment's grid and mission), the block as a mask over
-// `data`'s samples in `held`.
+// the rest as `train` (exclude_time() of the block's stretch of each segment), the block as a
+// mask over `data`'s samples in `held`.
 void split_fold(const SequenceSet& data, int folds, int fold, SequenceSet& train,
                 std::vector<SampleMask>& held) {
-  train = SequenceSet{};
-  train.rate_hz = data.rate_hz;
-  train.input_channels = data.input_channels;
-  train.output_channels = data.output_channels;
-  held.clear();
   const Index total = data.samples();
   const Index lo = total * fold / folds;
   const Index hi = total * (fold + 1) / folds;
-  auto piece = [&](std::size_t s, Index begin, Index end) {
-    if (end <= begin) return;
-    train.inputs.push_back(data.inputs[s].middleRows(begin, end - begin));
-    train.outputs.push_back(data.outputs[s].middleRows(begin, end - begin));
-    train.start_s.push_back(logger::grid_time_s(data.start_s[s], data.rate_hz, begin));
-    train.mission.push_back(data.mission[s]);
-  };
+  std::vector<TimeRange> block;
+  held.clear();
   Index offset = 0;
   for (std::size_t s = 0; s < data.segments(); ++s) {
     const Index n = data.inputs[s].rows();
     const Index a = std::clamp<Index>(lo - offset, 0, n);
     const Index b = std::clamp<Index>(hi - offset, 0, n);
-    piece(s, 0, a);
-    piece(s, b, n);
+    if (b > a) {
+      block.push_back({data.mission[s], logger::grid_time_s(data.start_s[s], data.rate_hz, a),
+                       logger::grid_time_s(data.start_s[s], data.rate_hz, b)});
+    }
     SampleMask mask = SampleMask::Constant(n, false);
     mask.segment(a, b - a).setConstant(true);
     held.push_back(std::move(mask));
     offset += n;
   }
+  train = exclude_time(data, block);
 }
 
 // The held-out error of choose_recipe(): the model runs over all of `data` as `eval` runs it
@@ -1005,7 +998,6 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
       }
     }
     for (double e : score.folds) score.mean += e / static_cast<double>(score.folds.size());
-    if (score.folds.empty()) score.mean = std::numeric_limits<double>::infinity();
     choice.scores.push_back(std::move(score));
   }
   // The lowest mean; a tie keeps the earlier recipe of kRecipes (linear first).
@@ -1022,6 +1014,14 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
   return choice;
 }
 
+void apply_recipe(TrainJob& job, const RecipeChoice& choice) {
+  if (!choice.selected()) return;
+  TrainJob chosen = make_train_job(choice.options);
+  chosen.exclude = std::move(job.exclude);
+  chosen.options.threads = job.options.threads;
+  job = std::move(chosen);
+}
+
 nlohmann::json recipe_choice_json(const RecipeChoice& choice) {
   nlohmann::json scores = nlohmann::json::object();
   for (const auto& s : choice.scores) {
@@ -1033,9 +1033,9 @@ nlohmann::json recipe_choice_json(const RecipeChoice& choice) {
         {"mean", std::isfinite(s.mean) ? nlohmann::json(s.mean) : nlohmann::json()}};
   }
   return {{"chosen", choice.recipe},
-          {"selected", !choice.scores.empty()},
+          {"selected", choice.selected()},
           {"undecided", choice.undecided},
-          {"folds", choice.scores.empty() ? 0 : kRecipeFolds},
+          {"folds", choice.selected() ? kRecipeFolds : 0},
           {"scores", scores},
           {"seconds", choice.seconds}};
 }

@@ -126,17 +126,25 @@ void print_train_summary(const an::ModelFile& model, const an::TrainSummary& sum
             << summary.message << "\nmodel written to " << out << '\n';
 }
 
+// "deep 0.100572, linear 0.367464, poles 0.357409": each recipe's mean held-out error, from
+// analysis::recipe_choice_json (the log line of train and the line of model show).
+std::string recipe_scores_text(const nlohmann::json& recipe) {
+  std::string text;
+  for (const auto& [name, score] : recipe["scores"].items()) {
+    text.append(text.empty() ? "" : ", ")
+        .append(name)
+        .append(" ")
+        .append(score["mean"].is_number() ? fixed(score["mean"].get<double>(), 6) : "-");
+  }
+  return text;
+}
+
 // --recipe auto (analysis::choose_recipe) with progress lines and the stop signals; an
 // interrupted choice is an error (nothing is written, nothing to resume).
 an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionValues& options,
                                       const an::SequenceSet& data, int threads,
                                       logger::StopSignals& signals, std::string& stop_reason) {
-  if (!an::recipe_is_auto(options)) {
-    an::RecipeChoice given;
-    given.options = options;
-    given.recipe = "linear";
-    return given;
-  }
+  if (!an::recipe_is_auto(options)) return an::choose_recipe(options, data);  // nothing to run
   ctx.log("choosing the recipe (linear, poles or deep) by " + std::to_string(an::kRecipeFolds) +
           "-fold cross-validation on the training data (--recipe linear|poles|deep skips this)");
   an::TrainCallbacks callbacks;
@@ -150,12 +158,9 @@ an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionV
     throw Error("training interrupted by " + stop_reason +
                 " while choosing the recipe; nothing written (run the command again)");
   }
-  std::string line = "recipe " + choice.recipe + ": held-out error";
-  for (const auto& score : choice.scores) {
-    line +=
-        (&score == &choice.scores.front() ? " " : ", ") + score.recipe + " " + fixed(score.mean, 6);
-  }
-  ctx.log(line + " (" + duration_text(choice.seconds) + ")" +
+  ctx.log("recipe " + choice.recipe + ": held-out error " +
+          recipe_scores_text(an::recipe_choice_json(choice)) + " (" +
+          duration_text(choice.seconds) + ")" +
           (choice.undecided ? "; a recipe could not train on every fold, so linear" : ""));
   return choice;
 }
@@ -183,14 +188,7 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
   first["seed"] = std::to_string(seeds.front());
   const an::RecipeChoice recipe =
       choose_recipe_logged(ctx, first, data, a.threads, signals, stop_reason);
-  if (!recipe.scores.empty()) {
-    an::TrainOptionValues chosen = a.options;
-    chosen["recipe"] = recipe.recipe;
-    const auto exclude = job.exclude;
-    job = an::make_train_job(chosen);
-    job.exclude = exclude;
-    job.options.threads = a.threads;
-  }
+  an::apply_recipe(job, recipe);  // its seed is replaced by each member's below
   std::vector<an::ModelFile> models;
   nlohmann::json members = nlohmann::json::array();
   std::string baselines;
@@ -199,7 +197,7 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
     an::ModelFile model =
         an::new_model(job, data, a.missions, hashes, baselines.empty() ? nullptr : &baselines);
     baselines = model.info["baselines"].get<std::string>();
-    if (!recipe.scores.empty()) model.info["recipe"] = an::recipe_choice_json(recipe);
+    if (recipe.selected()) model.info["recipe"] = an::recipe_choice_json(recipe);
     an::TrainCallbacks callbacks;
     callbacks.log = [&](const std::string& line) { ctx.log(line); };
     callbacks.on_epoch = [&](const an::EpochReport&, const an::TrainerState&) {
@@ -228,7 +226,7 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
                         {"ensemble", models.size()},
                         {"parameters", models.front().network().parameter_count()},
                         {"members", members}};
-    if (!recipe.scores.empty()) j["recipe"] = an::recipe_choice_json(recipe);
+    if (recipe.selected()) j["recipe"] = an::recipe_choice_json(recipe);
     print_json(j);
   } else {
     std::cout << "trained an ensemble of " << models.size() << " networks ("
@@ -267,17 +265,12 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   an::RecipeChoice recipe;
   if (!resuming && a.warm_start.empty()) {
     recipe = choose_recipe_logged(ctx, a.options, data, a.threads, signals, stop_reason);
-    if (!recipe.scores.empty()) {
-      const auto exclude = job.exclude;
-      job = an::make_train_job(recipe.options);
-      job.exclude = exclude;
-      job.options.threads = a.threads;
-    }
+    an::apply_recipe(job, recipe);
   }
   an::ModelFile model = resuming ? an::resume_model(std::move(checkpoint), hashes, job.exclude,
                                                     job.options.epochs, a.threads)
                                  : an::new_model(job, data, a.missions, hashes);
-  if (!recipe.scores.empty()) model.info["recipe"] = an::recipe_choice_json(recipe);
+  if (recipe.selected()) model.info["recipe"] = an::recipe_choice_json(recipe);
   if (!resuming && !a.warm_start.empty()) {
     an::warm_start(model, an::load_model_file(a.warm_start));
     ctx.log("warm start from " + a.warm_start + " (its parameters and normalization)");
@@ -807,14 +800,8 @@ void show_one_model(const std::string& path, const an::ModelFile& model) {
             << "\n  layers (train --layers): " << j["layers_spec"].get<std::string>() << '\n';
   if (j["recipe"].is_object() && j["recipe"].value("selected", false)) {
     std::cout << "  recipe " << j["recipe"].value("chosen", std::string("?")) << ", chosen by "
-              << j["recipe"].value("folds", 0) << "-fold cross-validation (held-out error";
-    bool first = true;
-    for (const auto& [name, score] : j["recipe"]["scores"].items()) {
-      std::cout << (first ? " " : ", ") << name << ' '
-                << (score["mean"].is_number() ? fixed(score["mean"].get<double>(), 6) : "-");
-      first = false;
-    }
-    std::cout << ")\n";
+              << j["recipe"].value("folds", 0) << "-fold cross-validation (held-out error "
+              << recipe_scores_text(j["recipe"]) << ")\n";
   }
   int index = 0;
   bool in_bypass = false;

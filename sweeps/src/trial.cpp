@@ -223,11 +223,7 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
         out.interrupted = true;
         return out;
       }
-      if (!recipe.scores.empty()) {
-        job = an::make_train_job(recipe.options);
-        job.exclude = trial.fold.train_exclude;
-        job.options.threads = 1;
-      }
+      an::apply_recipe(job, recipe);
       phases.lap("recipe_s");
     }
     std::string fitted;
@@ -242,7 +238,7 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
         throw Error("trial " + trial.key.substr(0, 12) + ": the model to start from is missing");
       an::warm_start(model, *init);  // as `train --warm-start` does
     }
-    if (!recipe.scores.empty()) model.info["recipe"] = an::recipe_choice_json(recipe);
+    if (recipe.selected()) model.info["recipe"] = an::recipe_choice_json(recipe);
     phases.lap("model_s");
     an::TrainCallbacks train_callbacks;
     if (callbacks.on_epoch) {

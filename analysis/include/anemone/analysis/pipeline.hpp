@@ -217,6 +217,7 @@ struct RecipeChoice {
   };
   std::vector<Score> scores;
   bool interrupted = false;  // a callback stopped it: `options` is not chosen
+  bool selected() const { return !scores.empty(); }  // the folds ran (recipe_is_auto())
   // Some recipe could not train on some fold (too little data: no window longer than the
   // warm-up, or an error): nothing to compare, so linear, as the options' defaults.
   bool undecided = false;
@@ -236,6 +237,9 @@ struct RecipeChoice {
 RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& data,
                            const TrainCallbacks& callbacks = {}, int threads = 1);
 nlohmann::json recipe_choice_json(const RecipeChoice& choice);
+// `job` rebuilt from the chosen options when `choice` selected (its exclusions and threads
+// kept); unchanged otherwise.
+void apply_recipe(TrainJob& job, const RecipeChoice& choice);
 
 // The normalized trainer sequences of every segment.
 std::vector<Sequence> normalized_sequences(const SequenceSet& set, const Normalization& norm);
