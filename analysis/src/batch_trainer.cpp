@@ -75,6 +75,10 @@ void TrainOptions::Validate() const {
   if (horizon < 0) fail("horizon must be >= 0 samples (0: none)");
   if (anchor_stride < 0) fail("anchor_stride must be >= 0 samples (0: consecutive windows)");
   if (linear_epochs < 0) fail("linear_epochs must be >= 0 (0: the ARX fit as it is)");
+  for (std::size_t i = 0; i < random_outputs.size(); ++i) {
+    if (random_outputs[i] < 0 || (i > 0 && random_outputs[i] <= random_outputs[i - 1]))
+      fail("random_outputs must be increasing output indices");
+  }
   if (min_steps < 0) fail("min_steps must be >= 0 (0: epochs alone)");
   if (patience_steps < 0) fail("patience_steps must be >= 0 (0: patience alone)");
   if (max_steps < 0) fail("max_steps must be >= 0 (0: no cap)");

@@ -183,6 +183,14 @@ void vectors(Ar& ar, const char* name, std::vector<Vector>& vs) {
   for (Vector& v : vs) vector(ar, name, v);
 }
 
+template <class Ar>
+void ints(Ar& ar, const char* name, std::vector<int>& v) {
+  std::int64_t n = static_cast<std::int64_t>(v.size());
+  size_field(ar, (std::string(name) + "_size").c_str(), n);
+  if constexpr (Ar::is_loading::value) v.resize(static_cast<std::size_t>(n));
+  for (int& x : v) ar& make_nvp(name, x);
+}
+
 template <class Ar, class E>
 void enumeration(Ar& ar, const char* name, E& e) {
   int v = static_cast<int>(e);
@@ -273,6 +281,7 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
     ar& make_nvp("max_steps", o.max_steps);
     ar& make_nvp("linear_poles", o.linear_poles);
   }
+  if (version >= 7) ints(ar, "random_outputs", o.random_outputs);
   scalar(ar, "adam_lr", o.adam.lr);
   scalar(ar, "adam_beta1", o.adam.beta1);
   scalar(ar, "adam_beta2", o.adam.beta2);

@@ -164,6 +164,33 @@ void seed_layer_poles(DynamicNetwork& network) {
   }
 }
 
+void release_outputs(DynamicNetwork& network, const std::vector<int>& outputs, const Layer& drawn) {
+  if (outputs.empty()) return;
+  if (!has_linear_bypass(network.spec()))
+    throw Error("the network has no linear bypass (train --init linear builds one)");
+  const int first = network.bypass_begin(), last = first - 1, ny = network.outputs();
+  const Index group = network.inputs() + 1;
+  Layer filters = network.layers()[static_cast<std::size_t>(first)];
+  Layer sum = network.layers()[static_cast<std::size_t>(first) + 1];
+  Layer top = network.layers()[static_cast<std::size_t>(last)];
+  Matrix A = network.raw_a(first);
+  for (int o : outputs) {
+    if (o < 0 || o >= ny) {
+      throw Error("output " + std::to_string(o) + " does not exist (the network has " +
+                  std::to_string(ny) + ")");
+    }
+    filters.B.middleRows(o * group, group).setZero();
+    A.middleRows(o * group, group).setZero();
+    sum.W.row(o).setZero();  // no gain to the output: the observer leaves it alone too
+    top.W.row(o) = drawn.W.row(o);
+    top.c[o] = drawn.c[o];
+  }
+  network.set_layer(first, filters.W, filters.c, filters.B, filters.g);
+  network.set_raw_a(first, A);
+  network.set_layer(first + 1, sum.W, sum.c, sum.B, sum.g);
+  network.set_layer(last, top.W, top.c, top.B, top.g);
+}
+
 NetworkSpec bypass_only(const NetworkSpec& spec) {
   NetworkSpec only;
   only.inputs = spec.inputs;
@@ -321,7 +348,9 @@ void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& dat
     set_bypass_parameters(network, linear.parameters());
   }
   if (options.linear_poles) seed_layer_poles(network);
+  const Layer drawn = network.layers()[static_cast<std::size_t>(network.bypass_begin() - 1)];
   silence_main_stack(network);
+  release_outputs(network, options.random_outputs, drawn);
 }
 
 }  // namespace anemone::analysis

@@ -255,6 +255,11 @@ const std::vector<OptionDef>& option_defs() {
             "--init linear: the layers' dynamic neurons start with the linear model's dominant "
             "poles (linear) or their random draw (random); docs/engine.md, Initialization",
             Kind::Choice, {"random", "linear"}),
+        def("linear-outputs", "all|none|CHANNELS", "all",
+            "--init linear: the outputs that start from the linear model (a comma list of "
+            "--outputs); the others start from the layers' random draw, their linear path "
+            "silent (the layers recipe: none; docs/engine.md, Initialization)",
+            Kind::Names),
         def("optimizer", "KIND", "adam", "adam or lbfgs", Kind::Choice, {"adam", "lbfgs"}),
         def("lr", "NUMBER", format_double(t.lr), "Adam step size", Kind::Number),
         def("epochs", "INT|auto", int_text(t.epochs),
@@ -306,13 +311,14 @@ const std::vector<OptionDef>& option_defs() {
             "with the layers' poles seeded from the linear model (--layer-poles linear); deep: "
             "a deeper network from a random start with many small steps (" +
                 deep_recipe_text() +
-                "); options given beside a recipe win; auto: when no option of the architecture "
+                "); layers: the layers alone from their random draw (--linear-outputs none); "
+                "options given beside a recipe win; auto: when no option of the architecture "
                 "or the training procedure is given and the horizon is inf, the one of the three "
                 "with the lowest " +
                 int_text(kRecipeFolds) +
                 "-fold cross-validated error on the training data (a tie keeps linear), else "
                 "linear (docs/engine.md, Recipes)",
-            Kind::Choice, {"auto", "linear", "poles", "deep"}),
+            Kind::Choice, {"auto", "linear", "poles", "deep", "layers"}),
         def("seed", "INT", "1", "Seed of every random choice", Kind::Seed),
     };
   }();
@@ -508,12 +514,17 @@ bool recipe_is_auto(const TrainOptionValues& given) {
 
 namespace {
 
-// `given` with the recipe's options where none is given (--recipe poles, --recipe deep).
+// `given` with the recipe's options where none is given (--recipe poles, layers, deep).
 TrainOptionValues with_recipe(const TrainOptionValues& given) {
   const auto recipe = given.find("recipe");
   if (recipe != given.end() && recipe->second == "poles") {
     TrainOptionValues out = given;
     out.try_emplace("layer-poles", "linear");
+    return out;
+  }
+  if (recipe != given.end() && recipe->second == "layers") {
+    TrainOptionValues out = given;
+    out.try_emplace("linear-outputs", "none");
     return out;
   }
   if (recipe == given.end() || recipe->second != "deep") return given;
@@ -642,6 +653,24 @@ TrainJob make_train_job(const TrainOptionValues& given) {
     throw Error(
         "--initial-state observer needs --init linear (the observer runs the linear "
         "bypass)");
+  }
+  const std::string linear_outputs = v.at("linear-outputs");
+  if (linear_outputs != "all") {
+    if (o.init_kind != InitKind::Linear)
+      throw Error("--linear-outputs needs --init linear (it chooses which outputs start linear)");
+    const auto names =
+        linear_outputs == "none" ? std::vector<std::string>{} : split_names(linear_outputs);
+    for (const auto& name : names) {
+      if (std::find(job.dataset.outputs.begin(), job.dataset.outputs.end(), name) ==
+          job.dataset.outputs.end()) {
+        throw Error("--linear-outputs: '" + name + "' is not one of --outputs (" +
+                    v.at("outputs") + "), nor all or none");
+      }
+    }
+    for (std::size_t i = 0; i < job.dataset.outputs.size(); ++i) {
+      if (std::find(names.begin(), names.end(), job.dataset.outputs[i]) == names.end())
+        o.random_outputs.push_back(static_cast<int>(i));
+    }
   }
   if (o.linear_poles && o.init_kind != InitKind::Linear) {
     throw Error("--layer-poles linear needs --init linear (the poles come from the linear start)");

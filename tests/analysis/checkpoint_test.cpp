@@ -71,6 +71,7 @@ Checkpoint full_checkpoint() {
   c.train_options.patience_steps = 500;
   c.train_options.restarts = 2;
   c.train_options.cv_folds = 3;
+  c.train_options.random_outputs = {0, 2};
   random.normal();
   c.state.random_state = random.state();
   c.state.adam.m = Vector::Constant(c.parameters.size(), 0.5);
@@ -110,6 +111,7 @@ void check_equal(const Checkpoint& a, const Checkpoint& b) {
   CHECK(a.train_options.patience_steps == b.train_options.patience_steps);
   CHECK(a.train_options.restarts == b.train_options.restarts);
   CHECK(a.train_options.cv_folds == b.train_options.cv_folds);
+  CHECK(a.train_options.random_outputs == b.train_options.random_outputs);
   CHECK(a.state.epoch == b.state.epoch);
   CHECK(a.state.best_start == b.state.best_start);
   REQUIRE(a.state.start_losses.size() == b.state.start_losses.size());

@@ -413,3 +413,47 @@ TEST_CASE("seeded layer poles are the linear model's dominant poles, and the sta
   // The numerators were rescaled, the input weights kept.
   CHECK(seeded.layers()[0].W == plain.layers()[0].W);
 }
+
+TEST_CASE(
+    "a released output starts from the layers' random draw, its linear path silent and "
+    "unobserved; the others from the linear model",
+    "[analysis][linear][outputs]") {
+  Random random(31);
+  const Matrix u = smooth_inputs(random, 2000, 3);
+  const Matrix y = plant(u, random);
+  const std::vector<Sequence> data = {Sequence{u, y}};
+  TrainOptions options;
+  options.init_kind = InitKind::Linear;
+  options.linear_epochs = 0;
+  DynamicNetwork linear(linear_spec(3, 2, {8}));
+  Random r1(6);
+  initialize_linear(linear, data, options, r1);
+  options.random_outputs = {1};
+  DynamicNetwork released(linear_spec(3, 2, {8}));
+  Random r2(6);
+  initialize_linear(released, data, options, r2);
+
+  // The layers as drawn from the same seed, the bypass silenced: what output 1 must be.
+  DynamicNetwork drawn(linear_spec(3, 2, {8}));
+  Random r3(6);
+  drawn.initialize(r3, options.init);
+  silence_bypass(drawn);
+  const Matrix out = released.simulate(u);
+  const Matrix want_layers = drawn.simulate(u);
+  const Matrix want_linear = linear.simulate(u);
+  REQUIRE(want_layers.col(1).cwiseAbs().maxCoeff() > 1e-3);  // the draw's output is not zero
+  CHECK((out.col(1) - want_layers.col(1)).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK((out.col(0) - want_linear.col(0)).cwiseAbs().maxCoeff() < 1e-12);
+  // The observer tracks output 0 only: output 1's warm-up is the network's own output.
+  const Index warmup = 6;
+  const Matrix observed = simulate_observed(released, u, y, warmup);
+  CHECK((observed.col(1) - out.col(1)).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK((observed.topRows(warmup).col(0) - y.topRows(warmup).col(0)).cwiseAbs().maxCoeff() <
+        1e-9);
+  // An output that does not exist is an error.
+  options.random_outputs = {2};
+  DynamicNetwork bad(linear_spec(3, 2, {8}));
+  Random r4(6);
+  CHECK_THROWS_WITH(initialize_linear(bad, data, options, r4),
+                    Catch::Contains("output 2 does not exist"));
+}

@@ -114,6 +114,20 @@ TEST_CASE("--recipe deep sets its options where none is given", "[analysis][reci
   CHECK_THROWS_WITH(make_train_job(with(with(kSiso, "recipe", "poles"), "init", "random")),
                     Catch::Contains("--layer-poles linear needs --init linear"));
 
+  // layers: the linear start's path silent for every output; --linear-outputs names the ones kept.
+  CHECK(make_train_job(with(kSiso, "recipe", "layers")).options.random_outputs ==
+        std::vector<int>{0});
+  const TrainOptionValues two_outputs = with(kSiso, "outputs", "y,z");
+  CHECK(make_train_job(with(two_outputs, "linear-outputs", "z")).options.random_outputs ==
+        std::vector<int>{0});
+  CHECK(make_train_job(with(two_outputs, "linear-outputs", "z,y")).options.random_outputs.empty());
+  CHECK(make_train_job(with(two_outputs, "linear-outputs", "all")).options.random_outputs.empty());
+  CHECK_THROWS_WITH(make_train_job(with(two_outputs, "linear-outputs", "depth")),
+                    Catch::Contains("'depth' is not one of --outputs (y,z)"));
+  CHECK_THROWS_WITH(
+      make_train_job(with(with(kSiso, "linear-outputs", "none"), "init", "random")),
+      Catch::Contains("--linear-outputs needs --init linear"));
+
   // linear and auto are the options' own defaults.
   const TrainJob linear = make_train_job(with(kSiso, "recipe", "linear"));
   const TrainJob plain = make_train_job(kSiso);
@@ -133,6 +147,7 @@ TEST_CASE("--recipe auto chooses only when the command leaves the model to it",
   CHECK_FALSE(recipe_is_auto(with(kSiso, "horizon", "5")));
   CHECK_FALSE(recipe_is_auto(with(kSiso, "recipe", "linear")));
   CHECK_FALSE(recipe_is_auto(with(kSiso, "recipe", "deep")));
+  CHECK_FALSE(recipe_is_auto(with(kSiso, "recipe", "layers")));
   for (const char* name : kRecipeKeys) {
     INFO(name);
     CHECK_FALSE(recipe_is_auto(with(kSiso, name, "1")));

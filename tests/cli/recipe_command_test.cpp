@@ -89,6 +89,7 @@ TEST_CASE("a recipe is not chosen when the command gives the model or a horizon"
   auto& f = fixture();
   const std::string model = (f.dir / "given.model").string();
   for (const std::vector<std::string>& extra : {std::vector<std::string>{"--recipe", "linear"},
+                                                {"--recipe", "layers"},
                                                 {"--hidden", "4"},
                                                 {"--horizon", "5"},
                                                 {"--epochs", "5"}}) {
@@ -110,5 +111,9 @@ TEST_CASE("a recipe is not chosen when the command gives the model or a horizon"
   r = f.train((f.dir / "refused.model").string(), {"--recipe", "deep", "--hidden", "8"});
   CHECK(r.exit_code != 0);
   CHECK_THAT(r.err, Catch::Contains("--recipe deep sets --layers"));
+  CHECK_FALSE(std::filesystem::exists(f.dir / "refused.model"));
+  r = f.train((f.dir / "refused.model").string(), {"--linear-outputs", "heading"});
+  CHECK(r.exit_code != 0);
+  CHECK_THAT(r.err, Catch::Contains("'heading' is not one of --outputs (depth)"));
   CHECK_FALSE(std::filesystem::exists(f.dir / "refused.model"));
 }

@@ -135,6 +135,10 @@ struct TrainOptions {
   // Linear: the main stack's dynamic neurons start with the linear model's dominant poles
   // (seed_layer_poles(), linear_init.hpp) instead of their random draw.
   bool linear_poles = false;
+  // Linear: the outputs (indices, increasing) that start from the random draw instead: their
+  // linear path silent (release_outputs(), linear_init.hpp), their layer output weights drawn
+  // (`train --linear-outputs`). Empty: every output gets the linear start.
+  std::vector<int> random_outputs;
   InitialState initial_state = InitialState::Zero;  // Observer needs a linear stack
   AdamOptions adam;                                 // lr above overrides adam.lr
   LbfgsOptions lbfgs;

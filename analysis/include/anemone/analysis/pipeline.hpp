@@ -104,7 +104,9 @@ constexpr Index kAutoPatienceSteps = 500;
 // linear start with the layers' poles seeded from the linear model (`--layer-poles linear`);
 // `--recipe deep` a deeper network from a random start, trained with many small steps (the
 // network and schedule of bench/cascaded_tanks.sh, capped at kDeepRecipeMaxSteps optimizer
-// steps). A recipe's options apply where none is given. `--recipe auto` (the default) is linear
+// steps); `--recipe layers` the layers alone from their random draw, the linear path silent
+// (`--linear-outputs none`; not one auto chooses from). A recipe's options apply where none is
+// given. `--recipe auto` (the default) is linear
 // unless no option of the architecture or the training procedure (kRecipeKeys) is given and the
 // horizon is infinite (free run): then choose_recipe() picks, of kRecipes, the one with the
 // lowest kRecipeFolds-fold cross-validated error on the training data.
@@ -121,6 +123,7 @@ constexpr const char* kRecipeKeys[] = {"P",
                                        "trainer",
                                        "init",
                                        "layer-poles",
+                                       "linear-outputs",
                                        "initial-state",
                                        "linear-epochs",
                                        "optimizer",
