@@ -663,8 +663,8 @@ TrainJob make_train_job(const TrainOptionValues& given) {
     for (const auto& name : names) {
       if (std::find(job.dataset.outputs.begin(), job.dataset.outputs.end(), name) ==
           job.dataset.outputs.end()) {
-        throw Error("--linear-outputs: '" + name + "' is not one of --outputs (" +
-                    v.at("outputs") + "), nor all or none");
+        throw Error("--linear-outputs: '" + name + "' is not one of --outputs (" + v.at("outputs") +
+                    "), nor all or none");
       }
     }
     for (std::size_t i = 0; i < job.dataset.outputs.size(); ++i) {

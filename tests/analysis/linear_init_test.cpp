@@ -448,8 +448,7 @@ TEST_CASE(
   const Index warmup = 6;
   const Matrix observed = simulate_observed(released, u, y, warmup);
   CHECK((observed.col(1) - out.col(1)).cwiseAbs().maxCoeff() < 1e-12);
-  CHECK((observed.topRows(warmup).col(0) - y.topRows(warmup).col(0)).cwiseAbs().maxCoeff() <
-        1e-9);
+  CHECK((observed.topRows(warmup).col(0) - y.topRows(warmup).col(0)).cwiseAbs().maxCoeff() < 1e-9);
   // An output that does not exist is an error.
   options.random_outputs = {2};
   DynamicNetwork bad(linear_spec(3, 2, {8}));

@@ -124,9 +124,8 @@ TEST_CASE("--recipe deep sets its options where none is given", "[analysis][reci
   CHECK(make_train_job(with(two_outputs, "linear-outputs", "all")).options.random_outputs.empty());
   CHECK_THROWS_WITH(make_train_job(with(two_outputs, "linear-outputs", "depth")),
                     Catch::Contains("'depth' is not one of --outputs (y,z)"));
-  CHECK_THROWS_WITH(
-      make_train_job(with(with(kSiso, "linear-outputs", "none"), "init", "random")),
-      Catch::Contains("--linear-outputs needs --init linear"));
+  CHECK_THROWS_WITH(make_train_job(with(with(kSiso, "linear-outputs", "none"), "init", "random")),
+                    Catch::Contains("--linear-outputs needs --init linear"));
 
   // linear and auto are the options' own defaults.
   const TrainJob linear = make_train_job(with(kSiso, "recipe", "linear"));

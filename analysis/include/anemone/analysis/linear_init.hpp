@@ -62,10 +62,10 @@ void seed_layer_poles(DynamicNetwork& network);
 // TrainOptions::random_outputs (`train --linear-outputs`): each listed output's group of the
 // linear bypass is zeroed (numerators and denominators, its constant neuron's too, and its row of
 // the summing layer), so that its linear path is silent for good (Adam holds the bypass) and the
-// observer has no gain on it (its warm-up is the network's own output), and its rows of the main stack's output
-// layer get `drawn`'s (the layer as the random draw left it, before silence_main_stack()): those
-// outputs start and train as with --init random, the others from the linear start. Requires the
-// linear bypass; Error on an index out of range.
+// observer has no gain on it (its warm-up is the network's own output), and its rows of the main
+// stack's output layer get `drawn`'s (the layer as the random draw left it, before
+// silence_main_stack()): those outputs start and train as with --init random, the others from the
+// linear start. Requires the linear bypass; Error on an index out of range.
 void release_outputs(DynamicNetwork& network, const std::vector<int>& outputs, const Layer& drawn);
 
 // Zeroes the bypass's summing layer, so that the bypass's output is exactly 0 (the held bypass
