@@ -308,8 +308,7 @@ const std::vector<OptionDef>& option_defs() {
             Kind::Number),
         def("recipe", "KIND", "auto",
             "linear: the options' own defaults (the linear start); poles: the linear start "
-            "with the layers' poles seeded from the linear model and step budgets "
-            "(--layer-poles linear --epochs auto --patience auto); deep: "
+            "with the layers' poles seeded from the linear model (--layer-poles linear); deep: "
             "a deeper network from a random start with many small steps (" +
                 deep_recipe_text() +
                 "); layers: the layers alone from their random draw (--linear-outputs none); "
@@ -521,10 +520,6 @@ TrainOptionValues with_recipe(const TrainOptionValues& given) {
   if (recipe != given.end() && recipe->second == "poles") {
     TrainOptionValues out = given;
     out.try_emplace("layer-poles", "linear");
-    // The step budgets: the seeded layers need more steps than one per epoch on long data
-    // (bench/RESULTS.md, "Recipes": better on every simulated system where poles is chosen).
-    out.try_emplace("epochs", "auto");
-    out.try_emplace("patience", "auto");
     return out;
   }
   if (recipe != given.end() && recipe->second == "layers") {
@@ -541,11 +536,10 @@ TrainOptionValues with_recipe(const TrainOptionValues& given) {
   }
   const auto outputs = given.find("outputs");
   const OptionDef* outputs_def = find_def("outputs");
-  const std::size_t n =
-      split_names(outputs != given.end() ? outputs->second
-                  : outputs_def != nullptr ? outputs_def->info.default_value
-                                           : std::string())
-          .size();
+  const std::size_t n = split_names(outputs != given.end()   ? outputs->second
+                                    : outputs_def != nullptr ? outputs_def->info.default_value
+                                                             : std::string())
+                            .size();
   TrainOptionValues out = given;
   for (const auto& [name, value] : deep_recipe(n)) out.try_emplace(name, value);
   return out;

@@ -110,8 +110,7 @@ TEST_CASE("--recipe deep sets its options where none is given", "[analysis][reci
   const TrainJob poles = make_train_job(with(kSiso, "recipe", "poles"));
   CHECK(poles.options.init_kind == InitKind::Linear);
   CHECK(poles.options.linear_poles);
-  CHECK(poles.options.min_steps == kAutoMinSteps);
-  CHECK(poles.options.patience_steps == kAutoPatienceSteps);
+  CHECK(poles.options.min_steps == 0);
   CHECK(!poles.layers);
   CHECK_THROWS_WITH(make_train_job(with(with(kSiso, "recipe", "poles"), "init", "random")),
                     Catch::Contains("--layer-poles linear needs --init linear"));
