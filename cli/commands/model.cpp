@@ -726,8 +726,19 @@ nlohmann::json model_json(const an::ModelFile& model, bool with_coefficients) {
       {"output_std", std::vector<double>(model.normalization.output_std.data(),
                                          model.normalization.output_std.data() +
                                              model.normalization.output_std.size())}};
+  // --linear-outputs: the outputs that started from the linear model (null without --init linear).
+  nlohmann::json linear_outputs;
+  if (model.options.init_kind == an::InitKind::Linear) {
+    linear_outputs = nlohmann::json::array();
+    const auto& released = model.options.random_outputs;
+    for (std::size_t i = 0; i < model.dataset.outputs.size(); ++i) {
+      if (std::find(released.begin(), released.end(), static_cast<int>(i)) == released.end())
+        linear_outputs.push_back(model.dataset.outputs[i]);
+    }
+  }
   return {{"inputs", net.inputs()},
           {"outputs", net.outputs()},
+          {"linear_outputs", linear_outputs},
           {"parameters", net.parameter_count()},
           {"max_pole", net.max_pole_modulus()},
           {"layers", layers},
@@ -798,6 +809,14 @@ void show_one_model(const std::string& path, const an::ModelFile& model) {
             << j["parameters"].get<long long>() << " parameters, max |pole| "
             << fixed(j["max_pole"].get<double>(), 4)
             << "\n  layers (train --layers): " << j["layers_spec"].get<std::string>() << '\n';
+  if (j["linear_outputs"].is_array() &&
+      j["linear_outputs"].size() < j["dataset"]["outputs"].size()) {
+    std::string names;
+    for (const auto& name : j["linear_outputs"])
+      names.append(names.empty() ? "" : ",").append(name.get<std::string>());
+    std::cout << "  linear start for: " << (names.empty() ? "none" : names)
+              << " (the other outputs from the layers' random draw; train --linear-outputs)\n";
+  }
   if (j["recipe"].is_object() && j["recipe"].value("selected", false)) {
     std::cout << "  recipe " << j["recipe"].value("chosen", std::string("?")) << ", chosen by "
               << j["recipe"].value("folds", 0) << "-fold cross-validation (held-out error "

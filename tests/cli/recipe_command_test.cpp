@@ -112,6 +112,13 @@ TEST_CASE("a recipe is not chosen when the command gives the model or a horizon"
   CHECK(r.exit_code != 0);
   CHECK_THAT(r.err, Catch::Contains("--recipe deep sets --layers"));
   CHECK_FALSE(std::filesystem::exists(f.dir / "refused.model"));
+  // --recipe layers: no output starts from the linear model, and model show says so.
+  r = f.train(model, {"--recipe", "layers", "--epochs", "3"});
+  REQUIRE(r.exit_code == 0);
+  auto layers = run_anemone({"model", "show", model, "--json"});
+  CHECK(nlohmann::json::parse(layers.out)["linear_outputs"] == nlohmann::json::array());
+  layers = run_anemone({"model", "show", model});
+  CHECK_THAT(layers.out, Catch::Contains("linear start for: none"));
   r = f.train((f.dir / "refused.model").string(), {"--linear-outputs", "heading"});
   CHECK(r.exit_code != 0);
   CHECK_THAT(r.err, Catch::Contains("'heading' is not one of --outputs (depth)"));
