@@ -141,6 +141,23 @@ void scalar(Ar& ar, const char* name, double& v) {
   doubles(ar, name, &v, 1);
 }
 
+// Flags: a binary archive holds a bool as one byte, and Boost loads that byte straight into a
+// bool, so a damaged byte (240, found by the model_file fuzzer under UBSan) would be a bool
+// that is neither true nor false. Loading reads the byte here and refuses anything but 0 and 1
+// (the layout, and so every file, is unchanged).
+template <class Ar>
+void flag(Ar& ar, const char* name, bool& b) {
+  if constexpr (kBinary<Ar> && Ar::is_loading::value) {
+    unsigned char byte = 0;
+    static_assert(sizeof(bool) == 1, "the binary archive's bool is one byte");
+    ar.load_binary(&byte, 1);
+    if (byte > 1) throw Error(std::string("field ") + name + " holds an invalid flag");
+    b = byte == 1;
+  } else {
+    ar& make_nvp(name, b);
+  }
+}
+
 template <class Ar>
 void size_field(Ar& ar, const char* name, std::int64_t& n) {
   ar& make_nvp(name, n);
@@ -206,7 +223,7 @@ void channels(Ar& ar, const char* name, std::vector<ChannelInfo>& cs) {
   for (ChannelInfo& c : cs) {
     string_field(ar, "name", c.name);
     string_field(ar, "unit", c.unit);
-    ar& make_nvp("is_angle", c.is_angle);
+    flag(ar, "is_angle", c.is_angle);
   }
 }
 
@@ -222,8 +239,8 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
     ar& make_nvp("P", l.P);
     ar& make_nvp("Q", l.Q);
     enumeration(ar, "activation", l.activation);
-    ar& make_nvp("bias", l.bias);
-    ar& make_nvp("single_input", l.single_input);
+    flag(ar, "bias", l.bias);
+    flag(ar, "single_input", l.single_input);
   };
   for (LayerSpec& l : c.spec.layers) layer(l);
   if (version >= 3) {  // the linear bypass stack (train --init linear)
@@ -261,7 +278,7 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
   } else {
     o.anchor_stride = 0;  // version 1 trained on eval's consecutive windows only
   }
-  ar& make_nvp("initialize", o.initialize);
+  flag(ar, "initialize", o.initialize);
   scalar(ar, "init_theta_range", o.init.theta_range);
   scalar(ar, "init_b_scale", o.init.b_scale);
   scalar(ar, "init_g", o.init.g);
@@ -279,7 +296,7 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
   if (version >= 5) ar& make_nvp("cv_folds", o.cv_folds);
   if (version >= 6) {
     ar& make_nvp("max_steps", o.max_steps);
-    ar& make_nvp("linear_poles", o.linear_poles);
+    flag(ar, "linear_poles", o.linear_poles);
   }
   if (version >= 7) ints(ar, "random_outputs", o.random_outputs);
   scalar(ar, "adam_lr", o.adam.lr);
@@ -312,7 +329,7 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
   vectors(ar, "lbfgs_y", s.lbfgs.y);
   vector(ar, "lbfgs_gradient", s.lbfgs.gradient);
   scalar(ar, "lbfgs_value", s.lbfgs.value);
-  ar& make_nvp("lbfgs_has_value", s.lbfgs.has_value);
+  flag(ar, "lbfgs_has_value", s.lbfgs.has_value);
   ar& make_nvp("lbfgs_iterations", s.lbfgs.iterations);
   std_doubles(ar, "curve_train", s.curve.train);
   std_doubles(ar, "curve_val", s.curve.val);
@@ -345,7 +362,29 @@ std::string encode(const Checkpoint& checkpoint, ArchiveFormat format) {
   return out.str();
 }
 
+// Boost reads its archive signature ("serialization::archive") as a length and the bytes, and
+// allocates the length before reading: a damaged length under a rewritten hash made it write a
+// 4 GB string (15 s, found by the checkpoint test that damages every byte). The signature is
+// checked here first, as the binary and text archives lay it out.
+void check_signature(const std::string& payload, ArchiveFormat format) {
+  constexpr std::string_view kSignature = "serialization::archive";
+  bool ok = true;
+  if (format == ArchiveFormat::Binary) {
+    std::uint64_t n = 0;
+    static_assert(sizeof(std::size_t) == sizeof n, "Boost writes the length as a size_t");
+    ok = payload.size() >= sizeof n + kSignature.size();
+    if (ok) std::memcpy(&n, payload.data(), sizeof n);
+    ok = ok && n == kSignature.size() &&
+         std::string_view(payload).substr(sizeof n, kSignature.size()) == kSignature;
+  } else if (format == ArchiveFormat::Text) {
+    ok = std::string_view(payload).starts_with(std::to_string(kSignature.size()) + " " +
+                                               std::string(kSignature));
+  }
+  if (!ok) throw Error("the payload does not start with a Boost archive signature");
+}
+
 Checkpoint decode(const std::string& payload, ArchiveFormat format, int version) {
+  check_signature(payload, format);
   Checkpoint c;
   g_payload_bytes = static_cast<std::int64_t>(payload.size());
   std::istringstream in(payload, std::ios::binary);
@@ -488,6 +527,23 @@ Checkpoint checkpoint_from_bytes(const std::string& content, const std::string& 
   }
   try {
     c.spec.Validate();
+    // Every neuron has parameters of its own, and so has every input weight of a layer that sees
+    // all its inputs: a damaged size (a spec of millions of neurons under a rewritten hash) is
+    // refused here, before the network would allocate it.
+    const auto held = static_cast<std::int64_t>(c.parameters.size());
+    for (const auto* stack : {&c.spec.layers, &c.spec.bypass}) {
+      std::int64_t fan_in = c.spec.inputs;
+      for (const LayerSpec& l : *stack) {
+        const std::int64_t weights = l.single_input ? l.neurons : l.neurons * fan_in;
+        if (l.neurons > held || fan_in > held || weights > held ||
+            std::int64_t{l.neurons} * (std::int64_t{l.Q} + 1) > held ||
+            std::int64_t{l.neurons} * l.P > held) {
+          throw Error("it holds " + std::to_string(held) + " parameters, fewer than a layer of " +
+                      std::to_string(l.neurons) + " neurons needs");
+        }
+        fan_in = l.neurons;
+      }
+    }
     DynamicNetwork net(c.spec);
     if (c.parameters.size() != net.parameter_count()) {
       throw Error("it holds " + std::to_string(c.parameters.size()) +

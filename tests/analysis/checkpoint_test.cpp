@@ -7,6 +7,7 @@
 
 #include "anemone/analysis/checkpoint.hpp"
 #include "anemone/analysis/random.hpp"
+#include "anemone/logger/hash.hpp"
 #include "anemone/schema/error.hpp"
 #include "engine_fixtures.hpp"
 #include "support.hpp"
@@ -227,6 +228,31 @@ TEST_CASE("a truncated, corrupted, wrong-version or foreign file is refused with
         CHECK_THROWS_AS(load_checkpoint(path), anemone::Error);
       }
     }
+  }
+  SECTION("a damaged byte under a hash that matches it (a relabelled or rewritten file)") {
+    // The hash proves the payload was not damaged in transit, not that it was written by this
+    // code: every byte set in turn to 0xF0 and the file re-hashed must load or be refused, never
+    // read a flag that is neither true nor false (the model_file fuzzer found one under UBSan).
+    const std::string header_end = " binary ";
+    const std::size_t payload_at = eol + 1;
+    const std::string payload = good.substr(payload_at);
+    const std::string prefix = good.substr(0, good.find(header_end) + header_end.size());
+    int flags_refused = 0;
+    for (std::size_t at = 0; at < payload.size(); ++at) {
+      std::string bad = payload;
+      if (bad[at] == static_cast<char>(0xF0)) continue;
+      bad[at] = static_cast<char>(0xF0);
+      const std::string bytes =
+          prefix + std::to_string(bad.size()) + " " + anemone::logger::sha256_hex(bad) + "\n" + bad;
+      try {
+        (void)checkpoint_from_bytes(bytes, "damaged");
+      } catch (const anemone::Error& e) {
+        if (std::string(e.what()).find("invalid flag") != std::string::npos) ++flags_refused;
+      }
+    }
+    // Flags: bias and single_input per layer, is_angle per channel, initialize, linear_poles,
+    // the L-BFGS state's.
+    CHECK(flags_refused >= 6);
   }
   SECTION("not a checkpoint") {
     anemone::test::write_file(path, "time_s,depth\n0,1\n");
