@@ -527,29 +527,14 @@ Checkpoint checkpoint_from_bytes(const std::string& content, const std::string& 
   }
   try {
     c.spec.Validate();
-    // Every neuron has parameters of its own, and so has every input weight of a layer that sees
-    // all its inputs: a damaged size (a spec of millions of neurons under a rewritten hash) is
-    // refused here, before the network would allocate it.
-    const auto held = static_cast<std::int64_t>(c.parameters.size());
-    for (const auto* stack : {&c.spec.layers, &c.spec.bypass}) {
-      std::int64_t fan_in = c.spec.inputs;
-      for (const LayerSpec& l : *stack) {
-        const std::int64_t weights = l.single_input ? l.neurons : l.neurons * fan_in;
-        if (l.neurons > held || fan_in > held || weights > held ||
-            std::int64_t{l.neurons} * (std::int64_t{l.Q} + 1) > held ||
-            std::int64_t{l.neurons} * l.P > held) {
-          throw Error("it holds " + std::to_string(held) + " parameters, fewer than a layer of " +
-                      std::to_string(l.neurons) + " neurons needs");
-        }
-        fan_in = l.neurons;
-      }
-    }
-    DynamicNetwork net(c.spec);
-    if (c.parameters.size() != net.parameter_count()) {
+    // From the spec alone: a damaged size (a layer of millions of neurons under a rewritten hash)
+    // is refused before anything would allocate it.
+    const Index needed = c.spec.parameter_count();
+    if (c.parameters.size() != needed) {
       throw Error("it holds " + std::to_string(c.parameters.size()) +
-                  " parameters, the architecture needs " + std::to_string(net.parameter_count()));
+                  " parameters, the architecture needs " + std::to_string(needed));
     }
-    if (c.state.started() && c.state.parameters.size() != net.parameter_count())
+    if (c.state.started() && c.state.parameters.size() != needed)
       throw Error("its training state does not fit the architecture");
   } catch (const Error& e) {
     throw Error(name + " is inconsistent: " + e.what());

@@ -84,10 +84,17 @@ void set_bypass(DynamicNetwork& network, const ArxModel& arx) {
   network.set_layer(first + 1, sum, Vector::Zero(ny), Matrix::Ones(ny, 1), Vector::Ones(ny));
 }
 
-void silence_main_stack(DynamicNetwork& network) {
+void silence_main_stack(DynamicNetwork& network, const std::vector<int>& except) {
   const int last = network.bypass_begin() - 1;
   const Layer& L = network.layers()[static_cast<std::size_t>(last)];
-  network.set_layer(last, Matrix::Zero(L.W.rows(), L.W.cols()), Vector::Zero(L.c.size()), L.B, L.g);
+  Matrix W = Matrix::Zero(L.W.rows(), L.W.cols());
+  Vector c = Vector::Zero(L.c.size());
+  for (int o : except) {
+    if (o < 0 || o >= W.rows()) continue;  // release_outputs() refuses it
+    W.row(o) = L.W.row(o);
+    c[o] = L.c[o];
+  }
+  network.set_layer(last, W, c, L.B, L.g);
 }
 
 Vector dominant_denominator(const std::vector<std::complex<double>>& roots, Index P) {
@@ -164,15 +171,14 @@ void seed_layer_poles(DynamicNetwork& network) {
   }
 }
 
-void release_outputs(DynamicNetwork& network, const std::vector<int>& outputs, const Layer& drawn) {
+void release_outputs(DynamicNetwork& network, const std::vector<int>& outputs) {
   if (outputs.empty()) return;
   if (!has_linear_bypass(network.spec()))
     throw Error("the network has no linear bypass (train --init linear builds one)");
-  const int first = network.bypass_begin(), last = first - 1, ny = network.outputs();
+  const int first = network.bypass_begin(), ny = network.outputs();
   const Index group = network.inputs() + 1;
   Layer filters = network.layers()[static_cast<std::size_t>(first)];
   Layer sum = network.layers()[static_cast<std::size_t>(first) + 1];
-  Layer top = network.layers()[static_cast<std::size_t>(last)];
   Matrix A = network.raw_a(first);
   for (int o : outputs) {
     if (o < 0 || o >= ny) {
@@ -182,13 +188,10 @@ void release_outputs(DynamicNetwork& network, const std::vector<int>& outputs, c
     filters.B.middleRows(o * group, group).setZero();
     A.middleRows(o * group, group).setZero();
     sum.W.row(o).setZero();  // no gain to the output: the observer leaves it alone too
-    top.W.row(o) = drawn.W.row(o);
-    top.c[o] = drawn.c[o];
   }
   network.set_layer(first, filters.W, filters.c, filters.B, filters.g);
   network.set_raw_a(first, A);
   network.set_layer(first + 1, sum.W, sum.c, sum.B, sum.g);
-  network.set_layer(last, top.W, top.c, top.B, top.g);
 }
 
 NetworkSpec bypass_only(const NetworkSpec& spec) {
@@ -348,9 +351,8 @@ void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& dat
     set_bypass_parameters(network, linear.parameters());
   }
   if (options.linear_poles) seed_layer_poles(network);
-  const Layer drawn = network.layers()[static_cast<std::size_t>(network.bypass_begin() - 1)];
-  silence_main_stack(network);
-  release_outputs(network, options.random_outputs, drawn);
+  release_outputs(network, options.random_outputs);
+  silence_main_stack(network, options.random_outputs);
 }
 
 }  // namespace anemone::analysis

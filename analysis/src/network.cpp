@@ -5,6 +5,7 @@
 #include <cassert>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <new>
 
 #include "simd/layer_kernels.hpp"
@@ -161,6 +162,25 @@ std::vector<std::complex<double>> polynomial_roots(const ConstVectorRef& a) {
 // ---------------------------------------------------------------------------------------------
 // DynamicNetwork.
 
+Index NetworkSpec::parameter_count() const {
+  constexpr Index kMax = std::numeric_limits<Index>::max();
+  Index count = 0;
+  auto add = [&](Index n) { count = n > kMax - count ? kMax : count + n; };
+  for (const auto* stack : {&layers, &bypass}) {
+    Index m = inputs;  // the bypass reads the inputs too
+    for (const LayerSpec& s : *stack) {
+      const Index n = s.neurons;
+      add(n * (s.single_input ? 1 : m));  // W (n, m < 2^31: no overflow)
+      if (s.bias) add(n);                 // c
+      add(n * (Index{s.Q} + 1));          // B
+      add(n * s.P);                       // theta
+      add(n);                             // g
+      m = n;
+    }
+  }
+  return count;
+}
+
 DynamicNetwork::DynamicNetwork(NetworkSpec spec) : spec_(std::move(spec)) {
   spec_.Validate();
   std::vector<LayerSpec> all = spec_.layers;
@@ -199,6 +219,7 @@ DynamicNetwork::DynamicNetwork(NetworkSpec spec) : spec_(std::move(spec)) {
     m = s.neurons;
   }
   parameter_count_ = offset;
+  assert(parameter_count_ == spec_.parameter_count());
   update_denominators();
 }
 

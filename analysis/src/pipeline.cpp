@@ -516,18 +516,17 @@ namespace {
 
 // `given` with the recipe's options where none is given (--recipe poles, layers, deep).
 TrainOptionValues with_recipe(const TrainOptionValues& given) {
+  // The recipes of one option each: the linear start with that option.
+  static const std::map<std::string, std::pair<std::string, std::string>> kOneOption = {
+      {"poles", {"layer-poles", "linear"}}, {"layers", {"linear-outputs", "none"}}};
   const auto recipe = given.find("recipe");
-  if (recipe != given.end() && recipe->second == "poles") {
+  if (recipe == given.end()) return given;
+  if (const auto one = kOneOption.find(recipe->second); one != kOneOption.end()) {
     TrainOptionValues out = given;
-    out.try_emplace("layer-poles", "linear");
+    out.try_emplace(one->second.first, one->second.second);
     return out;
   }
-  if (recipe != given.end() && recipe->second == "layers") {
-    TrainOptionValues out = given;
-    out.try_emplace("linear-outputs", "none");
-    return out;
-  }
-  if (recipe == given.end() || recipe->second != "deep") return given;
+  if (recipe->second != "deep") return given;
   for (const char* replaced : {"hidden", "P", "Q", "input-layer", "output-activation", "no-bias"}) {
     if (given.contains(replaced) && !given.contains("layers")) {
       throw Error(std::string("--recipe deep sets --layers, which cannot be combined with --") +

@@ -36,6 +36,7 @@ namespace anemone::analysis {
 // restarts, val_blocks; TrainerState::best_start, start_losses); older files read with none
 // (0, 0, 1, 1). Version 5 added TrainOptions::cv_folds; older files read with 0 (off). Version
 // 6 added TrainOptions::max_steps and linear_poles; older files read with 0 (no cap) and false.
+// Version 7 added TrainOptions::random_outputs; older files read with none (every output linear).
 constexpr int kCheckpointFormatVersion = 7;
 constexpr int kOldestCheckpointFormatVersion = 1;
 

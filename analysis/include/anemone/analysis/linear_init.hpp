@@ -42,8 +42,9 @@ ArxModel fit_linear_model(const std::vector<Sequence>& train);
 // the stable parametrization's radius are scaled inside it. Leaves the main stack as it is.
 void set_bypass(DynamicNetwork& network, const ArxModel& arx);
 
-// Zeroes the main stack's output layer (W and c), so that the main stack's output is exactly 0.
-void silence_main_stack(DynamicNetwork& network);
+// Zeroes the main stack's output layer (W and c), so that the main stack's output is exactly 0;
+// the rows of the outputs in `except` keep their values.
+void silence_main_stack(DynamicNetwork& network, const std::vector<int>& except = {});
 
 // The dominant poles of a denominator's roots, as a denominator of order P: the roots taken by
 // decreasing modulus, a complex root with its conjugate (skipped when only one slot is left), a
@@ -62,11 +63,11 @@ void seed_layer_poles(DynamicNetwork& network);
 // TrainOptions::random_outputs (`train --linear-outputs`): each listed output's group of the
 // linear bypass is zeroed (numerators and denominators, its constant neuron's too, and its row of
 // the summing layer), so that its linear path is silent for good (Adam holds the bypass) and the
-// observer has no gain on it (its warm-up is the network's own output), and its rows of the main
-// stack's output layer get `drawn`'s (the layer as the random draw left it, before
-// silence_main_stack()): those outputs start and train as with --init random, the others from the
-// linear start. Requires the linear bypass; Error on an index out of range.
-void release_outputs(DynamicNetwork& network, const std::vector<int>& outputs, const Layer& drawn);
+// observer has no gain on it (its warm-up is the network's own output). With the main stack's
+// rows of those outputs left as drawn (silence_main_stack()'s `except`), they start and train as
+// with --init random, the others from the linear start. Requires the linear bypass; Error on an
+// index out of range.
+void release_outputs(DynamicNetwork& network, const std::vector<int>& outputs);
 
 // Zeroes the bypass's summing layer, so that the bypass's output is exactly 0 (the held bypass
 // of a random start, and of a linear start without enough data for the ARX fit).

@@ -86,6 +86,10 @@ struct NetworkSpec {
   // Throws anemone::Error explaining the first problem: no layers, a count < 1, negative P or Q,
   // a single_input layer whose size differs from its inputs, a bypass whose output size differs.
   void Validate() const;
+  // The length of the parameter vector (layout above) of a valid spec, computed without
+  // allocating anything (saturating at the largest Index instead of overflowing), so that a
+  // damaged size can be refused before a network is built from it.
+  Index parameter_count() const;
   bool operator==(const NetworkSpec&) const = default;
 };
 
