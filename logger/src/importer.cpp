@@ -163,7 +163,14 @@ class StreamParser {
   // until every field parsed, so a bad row leaves no trace.
   bool parse_row(const CsvReader& reader, std::int64_t row_index) {
     if (mapping_.period_ns) {
-      recv_ = mapping_.start_ns + row_index * *mapping_.period_ns;
+      std::int64_t offset = 0;
+      if (__builtin_mul_overflow(row_index, *mapping_.period_ns, &offset) ||
+          __builtin_add_overflow(mapping_.start_ns, offset, &recv_)) {
+        // Every later row would be beyond it too: the mapping is wrong, not this row.
+        throw Error(reader.file_name() + ": line " + std::to_string(reader.line()) + ": row " +
+                    std::to_string(row_index) + " of row_time (start_s + row x period_s) is " +
+                    "beyond the nanosecond clock's range (about 292 years either side of 1970)");
+      }
     } else if (!parse_time(reader, recv_col_, mapping_.receive_time->unit, recv_)) {
       return false;
     }

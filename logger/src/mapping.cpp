@@ -3,6 +3,7 @@
 #include <cmath>
 #include <fstream>
 #include <initializer_list>
+#include <optional>
 #include <sstream>
 
 #include "anemone/logger/toml_checker.hpp"
@@ -10,6 +11,14 @@
 
 namespace anemone::logger {
 namespace {
+
+// Mapping times are int64 nanoseconds: seconds beyond +-9.2e9 (about 292 years) cannot be held.
+const std::string kBeyondClock =
+    "must be within +-9.2e9 s (times are nanoseconds in 64 bits, about 292 years)";
+std::optional<std::int64_t> nanoseconds(double seconds) {
+  if (!std::isfinite(seconds) || std::fabs(seconds) > 9.2e9) return std::nullopt;
+  return std::llround(seconds * 1e9);
+}
 
 // The mapping's checks: the shared ones (toml_checker.hpp) and its time columns.
 class Checker : public TomlChecker {
@@ -118,9 +127,12 @@ StreamMapping parse_stream(const Checker& c, const toml::table& t, std::size_t i
     c.known_keys(*row, rw, {"period_s", "start_s"});
     double period = *c.number(*row, "period_s", rw, true);
     if (period <= 0.0) c.fail(row->get("period_s"), rw, "key 'period_s' must be > 0");
-    s.period_ns = std::llround(period * 1e9);
+    s.period_ns = nanoseconds(period);
+    if (!s.period_ns) c.fail(row->get("period_s"), rw, "key 'period_s' " + kBeyondClock);
     if (*s.period_ns <= 0) c.fail(row->get("period_s"), rw, "key 'period_s' is below 1 ns");
-    s.start_ns = std::llround(c.number(*row, "start_s", rw, false).value_or(0.0) * 1e9);
+    const auto start = nanoseconds(c.number(*row, "start_s", rw, false).value_or(0.0));
+    if (!start) c.fail(row->get("start_s"), rw, "key 'start_s' " + kBeyondClock);
+    s.start_ns = *start;
   }
   if (const toml::table* src = c.table(t, "source_time", w)) {
     s.source_time = c.time_column(*src, "source_time", w);
@@ -134,7 +146,9 @@ StreamMapping parse_stream(const Checker& c, const toml::table& t, std::size_t i
   if (auto hole = c.number(t, "max_hole_s", w, false)) {
     if (*hole <= 0.0)
       c.fail(t.get("max_hole_s"), Checker::key_where(w, "max_hole_s"), "expected a number > 0");
-    s.max_hole_ns = std::llround(*hole * 1e9);
+    const auto ns = nanoseconds(*hole);
+    if (!ns) c.fail(t.get("max_hole_s"), Checker::key_where(w, "max_hole_s"), kBeyondClock);
+    s.max_hole_ns = *ns;
   }
 
   const toml::node* channels = t.get("channel");

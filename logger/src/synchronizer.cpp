@@ -30,6 +30,13 @@ namespace {
 constexpr double kNsPerSecond = 1e9;
 // A bound on the grid, so that a typo in --rate fails with a message instead of exhausting memory.
 constexpr std::int64_t kMaxGridPoints = 200'000'000;
+// Times are int64 nanoseconds: spans, gaps and offsets beyond about 292 years cannot be held,
+// and a grid finer than 1 ns would repeat its points (and spin the grid search).
+constexpr double kMaxSeconds = 9.2e9;
+constexpr double kMaxRateHz = 1e9;
+// Every grid time is origin + (its distance from the origin): both within this bound, the sum
+// stays within int64.
+constexpr std::int64_t kMaxFromOrigin = 4'600'000'000'000'000'000;
 // Quantile of (receive - source) taken as a source-clock stream's offset (see its use).
 constexpr double kOffsetQuantile = 0.05;
 
@@ -205,20 +212,28 @@ Clock parse_clock(std::string_view text) {
 }
 
 void SyncOptions::validate() const {
-  if (!std::isfinite(rate_hz) || rate_hz <= 0.0) {
-    throw Error("the rate must be a positive number of Hz, got " + format_double(rate_hz));
+  if (!std::isfinite(rate_hz) || rate_hz <= 0.0 || rate_hz > kMaxRateHz) {
+    throw Error(
+        "the rate must be a positive number of Hz up to 1e9 (grid times are whole "
+        "nanoseconds), got " +
+        format_double(rate_hz));
   }
-  if (!std::isfinite(max_gap_s) || max_gap_s <= 0.0) {
-    throw Error("the maximum gap must be a positive number of seconds, got " +
-                format_double(max_gap_s));
+  if (!std::isfinite(max_gap_s) || max_gap_s <= 0.0 || max_gap_s > kMaxSeconds) {
+    throw Error(
+        "the maximum gap must be a positive number of seconds up to 9.2e9 (times are "
+        "nanoseconds in 64 bits), got " +
+        format_double(max_gap_s));
   }
-  if (!std::isfinite(derive_window_s) || derive_window_s <= 0.0) {
-    throw Error("the derivative window must be a positive number of seconds, got " +
+  if (!std::isfinite(derive_window_s) || derive_window_s <= 0.0 || derive_window_s > kMaxSeconds) {
+    throw Error("the derivative window must be a positive number of seconds up to 9.2e9, got " +
                 format_double(derive_window_s));
   }
   for (const auto& [stream, offset] : offsets_s) {
-    if (!std::isfinite(offset)) {
-      throw Error("the offset of stream '" + stream + "' must be a finite number of seconds");
+    if (!std::isfinite(offset) || std::fabs(offset) > kMaxSeconds) {
+      throw Error("the offset of stream '" + stream +
+                  "' must be a finite number of seconds within +-9.2e9 (times are nanoseconds "
+                  "in 64 bits), got " +
+                  format_double(offset));
     }
   }
 }
@@ -242,6 +257,11 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
   const Timeline timeline = mission_timeline(store, mission);
   const bool replay = timeline.clock == Clock::Source;
   const std::int64_t origin = timeline.origin_ns;
+  if (origin > kMaxFromOrigin || origin < -kMaxFromOrigin) {
+    throw Error("the mission's start lies more than 146 years from 1970 (" +
+                format_double(seconds(origin)) +
+                " s): its times are not nanoseconds since 1970, which the grid needs");
+  }
   const std::vector<StreamInfo> all_streams = store.streams(mission.id);
 
   auto find_stream = [&](const std::string& name) -> const StreamInfo& {
@@ -390,7 +410,20 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
     // Mapped times, then a stable sort: rows sharing a time keep their stored order.
     const std::vector<std::int64_t>& base = u.clock == Clock::Source ? batch.src_ns : batch.recv_ns;
     std::vector<std::int64_t> t(n);
-    for (std::size_t i = 0; i < n; ++i) t[i] = base[i] + u.offset_ns;
+    auto shifted = [&](std::int64_t time) {
+      std::int64_t out = 0;
+      std::int64_t from_origin = 0;
+      if (__builtin_add_overflow(time, u.offset_ns, &out) ||
+          __builtin_sub_overflow(out, origin, &from_origin) || from_origin > kMaxFromOrigin ||
+          from_origin < -kMaxFromOrigin) {
+        throw Error("stream '" + name + "': a time plus the offset of " +
+                    format_double(seconds(u.offset_ns)) +
+                    " s lies more than 146 years from the mission's start, beyond what the "
+                    "grid's nanosecond times can hold");
+      }
+      return out;
+    };
+    for (std::size_t i = 0; i < n; ++i) t[i] = shifted(base[i]);
     if (replay && u.clock == Clock::Receive) {
       for (std::size_t i = 0; i < n; ++i) {
         auto placed = timeline.from_receive(batch.recv_ns[i]);
@@ -399,7 +432,7 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
                       "receive clock did not advance (" + timeline.note +
                       "); only source-timed streams can be synchronized");
         }
-        t[i] = *placed + u.offset_ns;
+        t[i] = shifted(*placed);
       }
     }
     std::int64_t running = t[0];
@@ -508,6 +541,15 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
   }
 
   const Grid grid(origin, options.rate_hz);
+  // In floating point first: the span of hostile times can exceed what int64 counts.
+  const double span_points =
+      (static_cast<double>(span_b) - static_cast<double>(span_a)) / kNsPerSecond * options.rate_hz;
+  if (!(span_points <= static_cast<double>(kMaxGridPoints))) {
+    throw Error(
+        "a grid at " + format_double(options.rate_hz) + " Hz over " +
+        format_double((static_cast<double>(span_b) - static_cast<double>(span_a)) / kNsPerSecond) +
+        " s has more than " + std::to_string(kMaxGridPoints) + " points; choose a lower --rate");
+  }
   report.grid_points_total = grid.last_at_or_before(span_b) - grid.first_at_or_after(span_a) + 1;
   if (report.grid_points_total > kMaxGridPoints) {
     throw Error("a grid at " + format_double(options.rate_hz) + " Hz over " +

@@ -392,6 +392,42 @@ role = "control"
   CHECK(s.value(2, 0) == 5.0);
 }
 
+// Regression (hostile mappings): times beyond int64 nanoseconds wrapped around (a mission
+// "starting" in 1679 or 2262, one bogus hole per row) and the import exited 0.
+TEST_CASE("mapping times beyond the nanosecond clock are refused", "[logger][import][mapping]") {
+  auto error = [](const std::string& row) {
+    return thrown([&] {
+      parse_mapping("[[stream]]\nname = \"s\"\nfiles = \"a.csv\"\n" + row +
+                        "\n[[stream.channel]]\nname = \"x\"\ncolumn = \"x\"\nrole = "
+                        "\"state\"\n",
+                    "bad.toml");
+    });
+  };
+  const std::string beyond = "must be within +-9.2e9 s";
+  CHECK_THAT(error("row_time = { period_s = 1e300 }"), Catch::Contains("'period_s' " + beyond));
+  CHECK_THAT(error("row_time = { period_s = 1, start_s = -1e300 }"),
+             Catch::Contains("'start_s' " + beyond));
+  CHECK_THAT(error("receive_time = { column = \"t\", unit = \"s\" }\nmax_hole_s = 1e300"),
+             Catch::Contains("'max_hole_s': " + beyond));
+  // Representable settings whose rows run past the clock: the import stops at the first such row
+  // and stores nothing.
+  Fixture fx;
+  std::string rows = "u\n";
+  for (int k = 0; k < 20; ++k) rows += "1\n";
+  fx.file("g.csv", rows);
+  const std::string mapping = R"(
+[[stream]]
+name = "tanks"
+files = "g.csv"
+row_time = { period_s = 9e8 }
+[[stream.channel]]
+name = "u"
+column = "u"
+role = "control"
+)";
+  CHECK_THROWS_WITH(fx.run(mapping), Catch::Contains("g.csv: line 13: row 11 of row_time"));
+}
+
 TEST_CASE("a skipped row of a row-time stream leaves its time empty and a drop record",
           "[logger][import]") {
   Fixture fx;

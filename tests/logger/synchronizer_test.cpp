@@ -437,6 +437,34 @@ TEST_CASE("the source clock is refused for a stream without source times", "[log
   CHECK_THROWS_WITH(f.sync(at(0.0)), Catch::Contains("rate"));
 }
 
+// Regression (hostile settings): a rate above 1 GHz made the grid search spin for ever (one grid
+// nanosecond per billion points), and gaps or offsets beyond int64 nanoseconds wrapped around.
+TEST_CASE("settings beyond the nanosecond clock are refused, not wrapped", "[logger][sync]") {
+  Fixture f;
+  auto c = f.stream("control", false, {control("tau_x")});
+  auto s = f.stream("state", true, {state("depth")});
+  f.rows(c, {0, 100, 200}, {{1.0}, {2.0}, {3.0}});
+  f.rows_src(s, {0, 100, 200}, {0, 100, 200}, {{1.0}, {2.0}, {3.0}});
+  for (double rate : {1e18, 1e308})
+    CHECK_THROWS_WITH(f.sync(at(rate)), Catch::Contains("up to 1e9"));
+  SyncOptions gap = at(10.0);
+  gap.max_gap_s = 1e10;
+  CHECK_THROWS_WITH(f.sync(gap), Catch::Contains("maximum gap"));
+  for (double offset : {1e10, -1e300}) {
+    SyncOptions o = at(10.0);
+    o.offsets_s["state"] = offset;
+    CHECK_THROWS_WITH(f.sync(o), Catch::Contains("offset of stream 'state'"));
+  }
+  // Within the option's range but 290 years from the mission's start: refused by the grid.
+  SyncOptions far = at(10.0);
+  far.offsets_s["state"] = -9.1e9;
+  CHECK_THROWS_WITH(f.sync(far), Catch::Contains("146 years"));
+  // Far but representable: a clear grid-size error, not a hang.
+  SyncOptions wide = at(10.0);
+  wide.offsets_s["state"] = 1e9;
+  CHECK_THROWS_WITH(f.sync(wide), Catch::Contains("choose a lower --rate"));
+}
+
 TEST_CASE("a mission whose streams never overlap has no segment and says so", "[logger][sync]") {
   Fixture f;
   auto c = f.stream("control", false, {control("tau_x")});
