@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <set>
 
 #include "anemone/analysis/linear_init.hpp"
 #include "anemone/analysis/random.hpp"
@@ -764,8 +765,44 @@ ModelFile new_model(const TrainJob& job, const SequenceSet& data,
   return model;
 }
 
+void record_given_options(ModelFile& model, const TrainOptionValues& given) {
+  model.info["given_options"] = given;
+}
+
+namespace {
+
+// --epochs may change on a resume (a run may be extended); every other given option must not.
+void check_same_options(const ModelFile& checkpoint, TrainOptionValues given) {
+  const auto recorded = checkpoint.info.find("given_options");
+  if (recorded == checkpoint.info.end() || !recorded->is_object()) return;
+  TrainOptionValues before;
+  for (const auto& [key, value] : recorded->items()) {
+    if (value.is_string()) before[key] = value.get<std::string>();
+  }
+  before.erase("epochs");
+  given.erase("epochs");
+  if (before == given) return;
+  std::set<std::string> keys;
+  for (const auto& [key, value] : before) keys.insert(key);
+  for (const auto& [key, value] : given) keys.insert(key);
+  auto text = [](const TrainOptionValues& v, const std::string& key) {
+    const auto it = v.find(key);
+    return it == v.end() ? "no --" + key : "--" + key + " " + it->second;
+  };
+  for (const std::string& key : keys) {
+    if (text(before, key) == text(given, key)) continue;
+    throw Error("the checkpoint was started with " + text(before, key) + ", this command gives " +
+                text(given, key) +
+                ": resume with the options it was started with (only --epochs may change), or "
+                "train afresh without --resume");
+  }
+}
+
+}  // namespace
+
 ModelFile resume_model(ModelFile checkpoint, const std::vector<std::string>& dataset_hashes,
-                       const std::vector<TimeRange>& exclude, int epochs, int threads) {
+                       const std::vector<TimeRange>& exclude, const TrainOptionValues& given,
+                       int epochs, int threads) {
   if (checkpoint.trainer != TrainerKind::Batch) {
     throw Error("--resume applies to the batch trainer only");
   }
@@ -786,6 +823,7 @@ ModelFile resume_model(ModelFile checkpoint, const std::vector<std::string>& dat
                 ", this run has " + exclusions_json(exclude).dump() +
                 ": resume with the same exclusions");
   }
+  check_same_options(checkpoint, given);
   checkpoint.options.epochs = epochs;  // a resumed run may be extended
   checkpoint.options.threads = threads;
   checkpoint.options.Validate();

@@ -250,6 +250,11 @@ void run_train(const Context& ctx, const TrainArgs& a) {
             std::to_string(checkpoint.state.epoch));
   } else if (a.resume) {
     ctx.log("no checkpoint " + checkpoint_path(a.out) + " yet: starting afresh");
+  } else if (std::filesystem::exists(checkpoint_path(a.out))) {
+    // An earlier run's: left in place, a later --resume would continue that run, not this one.
+    std::filesystem::remove(checkpoint_path(a.out));
+    ctx.log("removed " + checkpoint_path(a.out) +
+            ", an earlier run's checkpoint (this run starts afresh; --resume continues one)");
   }
 
   auto db = ctx.open_existing_db();
@@ -268,8 +273,9 @@ void run_train(const Context& ctx, const TrainArgs& a) {
     an::apply_recipe(job, recipe);
   }
   an::ModelFile model = resuming ? an::resume_model(std::move(checkpoint), hashes, job.exclude,
-                                                    job.options.epochs, a.threads)
+                                                    a.options, job.options.epochs, a.threads)
                                  : an::new_model(job, data, a.missions, hashes);
+  if (!resuming) an::record_given_options(model, a.options);
   if (recipe.selected()) model.info["recipe"] = an::recipe_choice_json(recipe);
   if (!resuming && !a.warm_start.empty()) {
     an::warm_start(model, an::load_model_file(a.warm_start));
@@ -343,6 +349,10 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   };
   an::TrainSummary summary = an::fit_model(model, data, callbacks);
   if (tty && !ctx.quiet && model.trainer == an::TrainerKind::Batch) std::cerr << '\n';
+  if (summary.status == an::TrainStatus::NoData) {
+    // An untrained network is not a model: write nothing (an earlier file at --out is kept).
+    throw Error("nothing to train on: " + summary.message + "; " + a.out + " is not written");
+  }
   save_checkpoint(model.state);
   an::save_model_file(a.out, model, an::parse_archive_format(a.format));
 

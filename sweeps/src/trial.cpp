@@ -230,9 +230,10 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
     if (baselines && !resume) fitted = baselines->get(trial.fold, train_data);
     phases.lap("baselines_s");
     an::ModelFile model =
-        resume ? an::resume_model(*resume, hashes, job.exclude, job.options.epochs, 1)
+        resume ? an::resume_model(*resume, hashes, job.exclude, trial.given, job.options.epochs, 1)
                : an::new_model(job, train_data, trial.fold.train_missions, hashes,
                                baselines ? &fitted : nullptr);
+    if (!resume) an::record_given_options(model, trial.given);
     if (!resume && !trial.init_trial.empty()) {
       if (!init)
         throw Error("trial " + trial.key.substr(0, 12) + ": the model to start from is missing");

@@ -261,6 +261,48 @@ TEST_CASE("train --resume refuses a checkpoint trained on other data or exclusio
   CHECK(e.err.find("--exclude") != std::string::npos);
 }
 
+// Regression (a hostile-input probe): --resume took the checkpoint's options and ignored the
+// command's, so a checkpoint left by an earlier run of another architecture was continued
+// silently (asked for --P 1000, trained P = 2).
+TEST_CASE("train --resume refuses a checkpoint started with other options", "[cli][model]") {
+  auto& f = fixture();
+  auto model = (f.dir / "options.model").string();
+  REQUIRE(f.train(model, "2").exit_code == 0);
+  auto r = f.train(model, "4", {"--resume", "--P", "3"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("the checkpoint was started with no --P, this command gives --P 3") !=
+        std::string::npos);
+  auto e = f.train(model, "4", {"--resume"});  // --epochs alone may change
+  INFO(e.err);
+  CHECK(e.exit_code == 0);
+}
+
+TEST_CASE("a fresh train removes an earlier run's checkpoint at its --out", "[cli][model]") {
+  auto& f = fixture();
+  auto model = (f.dir / "fresh.model").string();
+  REQUIRE(f.train(model, "2").exit_code == 0);
+  REQUIRE(std::filesystem::exists(model + ".checkpoint"));
+  // Interrupted before its first checkpoint, this run would otherwise leave the earlier one
+  // behind for its own --resume.
+  auto r = f.train(model, "2", {"--P", "3"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.err.find("removed " + model + ".checkpoint, an earlier run's checkpoint") !=
+        std::string::npos);
+  CHECK(f.train(model, "3", {"--P", "3", "--resume"}).exit_code == 0);
+}
+
+TEST_CASE("train with no window longer than the warm-up writes no model", "[cli][model]") {
+  auto& f = fixture();
+  auto model = (f.dir / "empty.model").string();
+  // 5 s at 10 Hz: 50 samples, no more than the 50-sample warm-up.
+  auto r = f.train(model, "2", {"--exclude", "transit=5:100000"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("nothing to train on: no training window is longer than the warm-up") !=
+        std::string::npos);
+  CHECK_FALSE(std::filesystem::exists(model));
+}
+
 TEST_CASE("--exclude removes a stretch of mission time from training and evaluation",
           "[cli][model]") {
   auto& f = fixture();

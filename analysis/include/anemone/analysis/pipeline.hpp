@@ -182,11 +182,17 @@ ModelFile new_model(const TrainJob& job, const SequenceSet& data,
                     const std::vector<std::string>& dataset_hashes,
                     const std::string* baselines_json = nullptr);
 
-// Checks that a checkpoint can continue on this data (the same dataset hashes and exclusions it
-// was trained on; Error naming the difference otherwise) and returns it ready for fit_model()
-// with `epochs` as its new maximum and `threads` workers.
+// Checks that a checkpoint can continue on this data and command (the same dataset hashes and
+// exclusions it was trained on, and the same options given to train, --epochs aside, as recorded
+// in its info["given_options"] by record_given_options(); Error naming the difference otherwise)
+// and returns it ready for fit_model() with `epochs` as its new maximum and `threads` workers.
+// A checkpoint without the record (written before it existed) is not compared.
 ModelFile resume_model(ModelFile checkpoint, const std::vector<std::string>& dataset_hashes,
-                       const std::vector<TimeRange>& exclude, int epochs, int threads);
+                       const std::vector<TimeRange>& exclude, const TrainOptionValues& given,
+                       int epochs, int threads);
+// Records the options given to train (the command's, before any recipe) in model.info, for
+// resume_model() to compare.
+void record_given_options(ModelFile& model, const TrainOptionValues& given);
 
 // Warm start (`train --warm-start MODEL`, `anemone retrain`): `model` (new_model()'s, on the new
 // training data) starts from `from`'s parameters and normalization instead of a seeded
