@@ -1,6 +1,7 @@
 // init, missions (list, show, rename, delete), check, backup.
 #include <unistd.h>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 
 #include "anemone/logger/lock.hpp"
@@ -267,9 +268,25 @@ void register_store_commands(CLI::App& app, Context& ctx) {
   auto* backup = app.add_subcommand(
       "backup", "Consistent copy of the database (SQLite online backup; safe while recording)");
   static std::string out;
-  backup->add_option("--out", out, "Destination file")->required()->type_name("FILE");
+  static bool force = false;
+  backup->add_option("--out", out, "Destination file (not an existing one unless --force)")
+      ->required()
+      ->type_name("FILE");
+  backup->add_flag("--force", force, "Replace an existing destination file");
   backup->callback([&ctx] {
     auto db = ctx.open_existing_db();
+    std::error_code ec;
+    if (std::filesystem::is_directory(out, ec)) {
+      throw Error(out + " is a directory: give the backup's file name");
+    }
+    if (std::filesystem::exists(out, ec)) {
+      if (std::filesystem::equivalent(out, db.path(), ec)) {
+        throw Error(out + " is the database itself: give another file");
+      }
+      if (!force) {
+        throw Error(out + " exists: not replaced (give another file, or --force to replace it)");
+      }
+    }
     db.backup_to(out);
     ctx.log("backed up " + db.path().string() + " to " + out);
   });

@@ -163,6 +163,39 @@ TEST_CASE("check reports a sound database and a newer schema is refused", "[cli]
   CHECK(newer.err.find("schema version 77") != std::string::npos);
 }
 
+// Regression (a hostile-input probe): `backup --out` replaced another database without a word.
+TEST_CASE("backup never replaces an existing file unless --force, nor the database itself",
+          "[cli][store]") {
+  test::TempDir dir;
+  const auto scratch = (dir / "scratch.db").string();
+  const auto campaign = (dir / "campaign.db").string();
+  REQUIRE(run_anemone({"--db", scratch, "init"}).exit_code == 0);
+  REQUIRE(run_anemone({"--db", campaign, "init"}).exit_code == 0);
+  {
+    auto db = schema::Database::open(campaign);
+    logger::MissionStore(db).create_mission({"precious", "rov", "pool", "test", ""});
+  }
+  auto missions = [&] {
+    auto db = schema::Database::open(campaign);
+    return logger::MissionStore(db).list_missions().size();
+  };
+  auto r = run_anemone({"--db", scratch, "backup", "--out", campaign});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find(campaign + " exists: not replaced") != std::string::npos);
+  CHECK(missions() == 1);
+  auto self = run_anemone({"--db", campaign, "backup", "--out", campaign, "--force"});
+  CHECK(self.exit_code == 1);
+  CHECK(self.err.find("is the database itself") != std::string::npos);
+  CHECK(missions() == 1);
+  auto directory = run_anemone({"--db", scratch, "backup", "--out", dir.path().string()});
+  CHECK(directory.exit_code == 1);
+  CHECK(directory.err.find("is a directory") != std::string::npos);
+  auto forced = run_anemone({"--db", scratch, "backup", "--out", campaign, "--force"});
+  INFO(forced.err);
+  CHECK(forced.exit_code == 0);
+  CHECK(missions() == 0);
+}
+
 TEST_CASE("backup during writes gives a consistent copy", "[cli][store][slow]") {
   test::TempDir dir;
   auto db_path = dir / "live.db";
