@@ -596,6 +596,25 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   if (job.dataset.rate_hz < 0) throw Error("--rate must be > 0 Hz");
   job.dataset.inputs = split_names(v.at("inputs"));
   job.dataset.outputs = split_names(v.at("outputs"));
+  // A channel twice is a typo, and an output among the inputs makes the model copy it (a
+  // simulation that is fed the answer).
+  for (const auto* list : {&job.dataset.inputs, &job.dataset.outputs}) {
+    for (std::size_t i = 0; i < list->size(); ++i) {
+      if (std::find(list->begin(), list->begin() + static_cast<std::ptrdiff_t>(i), (*list)[i]) !=
+          list->begin() + static_cast<std::ptrdiff_t>(i)) {
+        throw Error(std::string(list == &job.dataset.inputs ? "--inputs" : "--outputs") +
+                    " names '" + (*list)[i] + "' twice");
+      }
+    }
+  }
+  for (const auto& name : job.dataset.outputs) {
+    if (std::find(job.dataset.inputs.begin(), job.dataset.inputs.end(), name) !=
+        job.dataset.inputs.end()) {
+      throw Error("'" + name +
+                  "' is both an input and an output: a model fed its own output would only copy "
+                  "it (drop it from --inputs)");
+    }
+  }
   for (const auto& item : split_names(v.at("clock"))) {
     const auto eq = item.rfind('=');
     job.dataset.clocks[item.substr(0, eq)] = item.substr(eq + 1);
@@ -1200,7 +1219,17 @@ EvaluationReport evaluate_output(const ModelFile& first_model, const SequenceSet
   options.protocol.horizon_s = horizon_s;
   options.protocol.warmup_s = warmup_s.value_or(default_warmup_s(data.rate_hz));
   options.residual_tests = residual_tests;
-  return evaluate(input, first_model.baselines(), options);
+  EvaluationReport report = evaluate(input, first_model.baselines(), options);
+  if (report.samples == 0) {
+    // Metrics over no sample are NaN: an error, not a report (the warm-up is never scored).
+    Index longest = 0;
+    for (const Matrix& y : data.outputs) longest = std::max(longest, y.rows());
+    throw Error("nothing to evaluate: the warm-up of " + format_double(report.warmup_s) + " s (" +
+                std::to_string(report.warmup_samples) + " samples) covers every segment (" +
+                std::to_string(data.segments()) + ", the longest " + std::to_string(longest) +
+                " samples); give a shorter --warmup or more data");
+  }
+  return report;
 }
 
 }  // namespace anemone::analysis

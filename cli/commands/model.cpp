@@ -24,10 +24,22 @@ namespace an = anemone::analysis;
 
 std::string fixed(double v, int digits) { return format_fixed(v, digits); }
 
-std::vector<an::TimeRange> parse_exclusions(const std::vector<std::string>& items) {
+// --exclude items; one naming a mission that is not among `missions` (a typo would otherwise
+// exclude nothing, silently) is an Error.
+std::vector<an::TimeRange> parse_exclusions(const std::vector<std::string>& items,
+                                            const std::vector<std::string>& missions) {
   std::vector<an::TimeRange> out;
   out.reserve(items.size());
-  for (const auto& item : items) out.push_back(an::parse_time_range(item));
+  for (const auto& item : items) {
+    out.push_back(an::parse_time_range(item));
+    const std::string& named = out.back().mission;
+    if (!named.empty() && std::find(missions.begin(), missions.end(), named) == missions.end()) {
+      std::string list;
+      for (const auto& m : missions) list += (list.empty() ? "" : ", ") + m;
+      throw Error("--exclude " + item + ": mission '" + named + "' is not one of --mission (" +
+                  list + ")");
+    }
+  }
   return out;
 }
 
@@ -172,7 +184,7 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
   if (a.options.contains("seed")) throw Error("give either --seed or --seeds, not both");
   const std::vector<std::uint64_t> seeds = parse_seed_list(a.seeds);
   an::TrainJob job = an::make_train_job(a.options);
-  job.exclude = parse_exclusions(a.exclude);
+  job.exclude = parse_exclusions(a.exclude, a.missions);
   job.options.threads = a.threads;
   auto db = ctx.open_existing_db();
   logger::MissionStore store(db);
@@ -239,7 +251,7 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   if (a.out.empty()) throw Error("give --out MODEL");
   if (!a.seeds.empty()) return run_train_seeds(ctx, a);
   an::TrainJob job = an::make_train_job(a.options);
-  job.exclude = parse_exclusions(a.exclude);
+  job.exclude = parse_exclusions(a.exclude, a.missions);
   job.options.threads = a.threads;
 
   an::ModelFile checkpoint;
@@ -496,8 +508,9 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
   warn_training_missions(ctx, model, a.missions);
   auto db = ctx.open_existing_db();
   logger::MissionStore store(db);
-  const an::SequenceSet data = an::exclude_time(
-      an::load_sequences(store, a.missions, model.dataset, a.dataset), parse_exclusions(a.exclude));
+  const an::SequenceSet data =
+      an::exclude_time(an::load_sequences(store, a.missions, model.dataset, a.dataset),
+                       parse_exclusions(a.exclude, a.missions));
   if (data.segments() == 0) throw Error("nothing to evaluate: every sample is excluded");
   an::OnlineOptions online;
   online.eta = a.online_lr;

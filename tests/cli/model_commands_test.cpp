@@ -303,6 +303,35 @@ TEST_CASE("train with no window longer than the warm-up writes no model", "[cli]
   CHECK_FALSE(std::filesystem::exists(model));
 }
 
+// Regression (a hostile-input probe): each of these exited 0 with a model that meant nothing or
+// metrics that were all NaN.
+TEST_CASE(
+    "train and eval refuse channel lists, exclusions and warm-ups that leave nothing "
+    "meaningful",
+    "[cli][model]") {
+  auto& f = fixture();
+  auto model = (f.dir / "lists.model").string();
+  auto check_error = [](const anemone::test::RunResult& r, const std::string& text) {
+    INFO(r.err);
+    CHECK(r.exit_code != 0);
+    CHECK(r.err.find(text) != std::string::npos);
+  };
+  check_error(f.train(model, "1", {"--inputs", "tau_N,depth", "--outputs", "depth"}),
+              "'depth' is both an input and an output");
+  check_error(f.train(model, "1", {"--inputs", "tau_N,tau_N"}), "--inputs names 'tau_N' twice");
+  check_error(f.train(model, "1", {"--outputs", "depth,depth"}), "--outputs names 'depth' twice");
+  check_error(f.train(model, "1", {"--exclude", "trnasit=0:30"}),
+              "--exclude trnasit=0:30: mission 'trnasit' is not one of --mission (transit)");
+  CHECK_FALSE(std::filesystem::exists(model));
+  REQUIRE(f.train(model, "1").exit_code == 0);
+  check_error(run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
+                           "--warmup", "100000"}),
+              "nothing to evaluate: the warm-up of 1e+05 s (1000000 samples) covers every segment");
+  check_error(run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
+                           "--exclude", "transit=0:10"}),
+              "mission 'transit' is not one of --mission (approach)");
+}
+
 TEST_CASE("--exclude removes a stretch of mission time from training and evaluation",
           "[cli][model]") {
   auto& f = fixture();
