@@ -1,6 +1,7 @@
 #include "commands.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <utility>
 #include <vector>
 
@@ -17,6 +18,18 @@ std::vector<std::pair<int, Registration>>& registry() {
 CommandRegistrar::CommandRegistrar(int order, Registration registration) {
   registry().emplace_back(order, registration);
 }
+
+const CLI::Validator kPositiveNumber(
+    [](std::string& text) -> std::string {
+      try {
+        std::size_t used = 0;
+        const double v = std::stod(text, &used);
+        if (used == text.size() && std::isfinite(v) && v > 0) return {};
+      } catch (const std::exception&) {
+      }
+      return "expected a number > 0, got '" + text + "'";
+    },
+    "POSITIVE");
 
 void register_all_commands(CLI::App& app, Context& ctx) {
   auto entries = registry();

@@ -18,6 +18,10 @@ struct CommandRegistrar {
 // Calls every registered function, in order.
 void register_all_commands(CLI::App& app, Context& ctx);
 
+// A finite number > 0. CLI::PositiveNumber's message prints the range up to DBL_MAX in full
+// (a 300-digit number); this one says what is wanted and what was given.
+extern const CLI::Validator kPositiveNumber;
+
 }  // namespace anemone::cli
 
 #define ANEMONE_REGISTER_COMMANDS(order, function) \

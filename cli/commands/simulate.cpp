@@ -147,7 +147,7 @@ void register_simulate(CLI::App& app, Context& ctx) {
                   "setpoints)")
       ->type_name("SECONDS")
       ->default_str("")  // 0 means "the plan's": do not print it as a default
-      ->check(CLI::PositiveNumber);
+      ->check(kPositiveNumber);
   cmd->add_flag("--json", args.json, "Print one JSON document (the summary)");
   cmd->callback([&ctx] {
     if (args.mission.empty() && args.udp.empty() && args.csv_dir.empty()) {

@@ -714,7 +714,7 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
   rt->add_option("SWEEP_ID", retrain.id, "The sweep retrained (default: the latest)");
   rt->add_option("--mission", retrain.missions, "New mission (repeatable)")->required();
   rt->add_option("--top", retrain.top, "How many of the best configurations")
-      ->check(CLI::PositiveNumber);
+      ->check(kPositiveNumber);
   rt->add_option("--workers", retrain.run.workers, "Trials trained at once, one thread each");
   rt->add_option("--checkpoint-every", retrain.run.checkpoint_every_s,
                  "Seconds between a long trial's saved trainer states");

@@ -144,7 +144,7 @@ void register_sync_commands(CLI::App& app, Context& ctx) {
   sync->add_option("--mission", mission, "Mission name")->required();
   sync->add_option("--rate", rate, "Grid rate in Hz (grid times k/rate from the mission start)")
       ->required()
-      ->check(CLI::PositiveNumber);
+      ->check(kPositiveNumber);
   sync->add_option("--clock", clocks,
                    "STREAM=receive|source (repeatable); default: source where the stream has "
                    "source times, else receive")
@@ -155,13 +155,13 @@ void register_sync_commands(CLI::App& app, Context& ctx) {
       ->type_name("STREAM=SECONDS");
   sync->add_option("--max-gap", max_gap,
                    "A hole longer than this in any used stream or channel splits the dataset")
-      ->check(CLI::PositiveNumber)
+      ->check(kPositiveNumber)
       ->capture_default_str();
   sync->add_option("--derive", derive, "Derived rate channels, e.g. depth_rate,heading_rate")
       ->delimiter(',');
   sync->add_option("--derive-window", derive_window,
                    "Savitzky-Golay window of the derived rates, seconds")
-      ->check(CLI::PositiveNumber)
+      ->check(kPositiveNumber)
       ->capture_default_str();
   sync->add_option("--channels", channels, "Channels to include (CHANNEL or STREAM.CHANNEL)")
       ->delimiter(',');
