@@ -52,6 +52,11 @@ void ProtocolOptions::validate() const {
     throw Error("evaluation: the horizon must be a positive number of seconds or inf, got " +
                 format_double(horizon_s));
   }
+  if (!infinite() && !(horizon_s * rate_hz < 1e15)) {
+    throw Error("evaluation: a horizon of " + format_double(horizon_s) + " s at " +
+                format_double(rate_hz) +
+                " Hz is longer than any data (give inf for pure simulation)");
+  }
   if (!infinite() && horizon_samples() < 1) {
     throw Error("evaluation: a horizon of " + format_double(horizon_s) + " s at " +
                 format_double(rate_hz) + " Hz is less than one sample");

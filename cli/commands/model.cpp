@@ -72,7 +72,9 @@ std::vector<std::uint64_t> parse_seed_list(const std::string& text) {
     const auto dash = item.find('-', 1);
     const auto lo = parse_int(item.substr(0, dash));
     const auto hi = dash == std::string::npos ? lo : parse_int(item.substr(dash + 1));
-    if (!lo || !hi || *lo < 0 || *hi < *lo || *hi - *lo > 10000) throw bad();
+    if (!lo || !hi || *lo < 0 || *hi < *lo) throw bad();
+    if (*hi - *lo >= 10000)
+      throw Error("--seeds: " + item + " is more than 10000 seeds (an ensemble of at most 10000)");
     for (std::int64_t v = *lo; v <= *hi; ++v) {
       const auto seed = static_cast<std::uint64_t>(v);
       if (std::find(seeds.begin(), seeds.end(), seed) != seeds.end())
@@ -249,6 +251,9 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
 
 void run_train(const Context& ctx, const TrainArgs& a) {
   if (a.out.empty()) throw Error("give --out MODEL");
+  if (std::filesystem::is_directory(a.out)) {
+    throw Error("--out " + a.out + " is a directory: give the model's file name");
+  }
   if (!a.seeds.empty()) return run_train_seeds(ctx, a);
   an::TrainJob job = an::make_train_job(a.options);
   job.exclude = parse_exclusions(a.exclude, a.missions);

@@ -61,6 +61,9 @@ TEST_CASE("horizon and warm-up seconds become samples at the dataset rate",
   CHECK_THROWS_AS(o.validate(), anemone::Error);
   o.horizon_s = -1.0;
   CHECK_THROWS_AS(o.validate(), anemone::Error);
+  // Regression: 1e300 s overflowed the sample count and was called "less than one sample".
+  o.horizon_s = 1e300;
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("longer than any data"));
   o.horizon_s = 1.0;
   o.rate_hz = 0.0;
   CHECK_THROWS_AS(o.validate(), anemone::Error);
