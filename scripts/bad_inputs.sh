@@ -52,6 +52,15 @@ head -c $(( $(stat -c %s $db) / 2 )) $db > halfdb.db
 try "a database file cut in half" $A --db halfdb.db check
 try "sync at rate 0" $A --db $db sync --mission good --rate 0
 try "sync at 1e9 Hz" $A --db $db sync --mission good --rate 1e9
+try "sync at 1e18 Hz" $A --db $db sync --mission good --rate 1e18
+try "sync with an offset of 1e10 s" $A --db $db sync --mission good --rate 10 --offset state=1e10
+sed 's/^receive_time = .*/row_time = { period_s = 0.05, start_s = -1e300 }/' $S/mappings/sample_rov.toml > map_far.toml
+try "mapping with start_s = -1e300" $A --db $db import --mission b7 --mapping map_far.toml --dir $S/transit
+$A --db other.db init >/dev/null 2>&1
+try "backup onto an existing database" $A --db other.db backup --out $db
+try "resume with other options" $A --db $db train --mission good --rate 10 --hidden 4 --epochs 3 --window 200 --patience 0 --P 3 --out good.model --resume
+try "eval with a warm-up longer than the data" $A --db $db eval --model good.model --mission good --warmup 100000
+try "an output among the inputs" $A --db $db train --mission good --rate 10 --inputs tau_N,depth --outputs depth --out x.model
 try "an unknown channel" $A --db $db train --mission good --rate 10 --inputs tau_q --out x.model
 try "--inputs with an unterminated quote" $A --db $db train --mission good --rate 10 --inputs '"tau_x' --out x.model
 try "report into a path that is a file" $A --db $db report --model good.model --mission good --out good.model/sub
