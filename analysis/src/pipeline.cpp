@@ -384,6 +384,9 @@ std::string canonical(const OptionDef& d, const std::string& value) {
         if (!n || *n < 1 || *n > 100000) throw bad("sizes like 16 or 16,8");
         sizes.push_back(std::to_string(*n));
       }
+      // An empty list would mean no hidden layer, which --hidden 0 refuses: --layers says it.
+      if (sizes.empty())
+        throw bad("sizes like 16 or 16,8 (a network without hidden layers: --layers)");
       return join_names(sizes);
     }
     case Kind::Layers: {
@@ -1220,14 +1223,17 @@ EvaluationReport evaluate_output(const ModelFile& first_model, const SequenceSet
   options.protocol.warmup_s = warmup_s.value_or(default_warmup_s(data.rate_hz));
   options.residual_tests = residual_tests;
   EvaluationReport report = evaluate(input, first_model.baselines(), options);
-  if (report.samples == 0) {
-    // Metrics over no sample are NaN: an error, not a report (the warm-up is never scored).
+  if (report.samples < 2) {
+    // Metrics over fewer than two samples are NaN (NRMSE and fit divide by their spread): an
+    // error, not a report (the warm-up is never scored).
     Index longest = 0;
     for (const Matrix& y : data.outputs) longest = std::max(longest, y.rows());
-    throw Error("nothing to evaluate: the warm-up of " + format_double(report.warmup_s) + " s (" +
-                std::to_string(report.warmup_samples) + " samples) covers every segment (" +
-                std::to_string(data.segments()) + ", the longest " + std::to_string(longest) +
-                " samples); give a shorter --warmup or more data");
+    throw Error("nothing to evaluate: " + std::to_string(report.samples) +
+                " sample(s) after the warm-up of " + format_double(report.warmup_s) + " s (" +
+                std::to_string(report.warmup_samples) + " samples) in " +
+                std::to_string(data.segments()) + " segment(s), the longest " +
+                std::to_string(longest) +
+                " samples; the metrics need 2: give a shorter --warmup or more data");
   }
   return report;
 }

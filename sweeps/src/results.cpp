@@ -1,6 +1,7 @@
 #include "anemone/sweeps/results.hpp"
 
 #include <cmath>
+#include <limits>
 #include <optional>
 
 #include "anemone/analysis/model_file.hpp"
@@ -185,11 +186,16 @@ std::vector<TransferRow> transfer_table(schema::Database& db, TrialStore& store,
         const an::SequenceSet& mission = data.mission(other, model.dataset);
         const auto output =
             an::model_output({model}, mission, an::EvalMode::Simulation, {}, spec.warmup_s);
-        sum += rank_value(metrics_at(model, mission, output, {spec.rank_by.horizon}, spec.warmup_s),
-                          spec.rank_by);
-        ++n;
+        try {
+          sum +=
+              rank_value(metrics_at(model, mission, output, {spec.rank_by.horizon}, spec.warmup_s),
+                         spec.rank_by);
+          ++n;
+        } catch (const Error&) {
+          // A mission too short to score (evaluate_output: fewer than 2 samples) has no value.
+        }
       }
-      row.scores[other] = sum / n;
+      row.scores[other] = n > 0 ? sum / n : std::numeric_limits<double>::quiet_NaN();
     }
     table.push_back(std::move(row));
   }

@@ -68,3 +68,14 @@ TEST_CASE("train options name channels holding commas and streams holding '='",
   CHECK(split_option_list(resolved.at("outputs")) == job.dataset.outputs);
   CHECK(split_option_list(resolved.at("clock")) == std::vector<std::string>{"nav=1=source"});
 }
+
+// Regression (a hostile-input probe): "--hidden ," split into no size and meant a network without
+// hidden layers, while "--hidden 0" was refused; both are refused now, naming --layers.
+TEST_CASE("an empty list of hidden sizes is refused like a size of 0", "[analysis][options]") {
+  for (const char* hidden : {",", "", "0"}) {
+    INFO("--hidden '" << hidden << "'");
+    const TrainOptionValues given = {
+        {"inputs", "u"}, {"outputs", "y"}, {"rate", "10"}, {"hidden", hidden}};
+    CHECK_THROWS_WITH(resolve_train_options(given), Catch::Contains("sizes like 16 or 16,8"));
+  }
+}

@@ -326,7 +326,7 @@ TEST_CASE(
   REQUIRE(f.train(model, "1").exit_code == 0);
   check_error(run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
                            "--warmup", "100000"}),
-              "nothing to evaluate: the warm-up of 1e+05 s (1000000 samples) covers every segment");
+              "nothing to evaluate: 0 sample(s) after the warm-up of 1e+05 s (1000000 samples)");
   check_error(run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
                            "--exclude", "transit=0:10"}),
               "mission 'transit' is not one of --mission (approach)");
