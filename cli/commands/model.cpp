@@ -34,10 +34,17 @@ std::vector<an::TimeRange> parse_exclusions(const std::vector<std::string>& item
     out.push_back(an::parse_time_range(item));
     const std::string& named = out.back().mission;
     if (!named.empty() && std::find(missions.begin(), missions.end(), named) == missions.end()) {
-      std::string list;
-      for (const auto& m : missions) list += (list.empty() ? "" : ", ") + m;
-      throw Error("--exclude " + item + ": mission '" + named + "' is not one of --mission (" +
-                  list + ")");
+      std::string message = "--exclude ";
+      message += item;
+      message += ": mission '";
+      message += named;
+      message += "' is not one of --mission (";
+      for (std::size_t i = 0; i < missions.size(); ++i) {
+        if (i > 0) message += ", ";
+        message += missions[i];
+      }
+      message += ")";
+      throw Error(message);
     }
   }
   return out;
