@@ -801,6 +801,9 @@ void check_same_options(const ModelFile& checkpoint, TrainOptionValues given) {
   for (const auto& [key, value] : recorded->items()) {
     if (value.is_string()) before[key] = value.get<std::string>();
   }
+  // Compared resolved, so that a default given explicitly (--seed 1) is the same run.
+  before = resolve_train_options(before);
+  given = resolve_train_options(given);
   before.erase("epochs");
   given.erase("epochs");
   if (before == given) return;
@@ -809,7 +812,8 @@ void check_same_options(const ModelFile& checkpoint, TrainOptionValues given) {
   for (const auto& [key, value] : given) keys.insert(key);
   auto text = [](const TrainOptionValues& v, const std::string& key) {
     const auto it = v.find(key);
-    return it == v.end() ? "no --" + key : "--" + key + " " + it->second;
+    if (it == v.end()) return "no --" + key;
+    return it->second.empty() ? "--" + key + " ''" : "--" + key + " " + it->second;
   };
   for (const std::string& key : keys) {
     if (text(before, key) == text(given, key)) continue;

@@ -270,9 +270,10 @@ TEST_CASE("train --resume refuses a checkpoint started with other options", "[cl
   REQUIRE(f.train(model, "2").exit_code == 0);
   auto r = f.train(model, "4", {"--resume", "--P", "3"});
   CHECK(r.exit_code == 1);
-  CHECK(r.err.find("the checkpoint was started with no --P, this command gives --P 3") !=
+  CHECK(r.err.find("the checkpoint was started with --P 2, this command gives --P 3") !=
         std::string::npos);
-  auto e = f.train(model, "4", {"--resume"});  // --epochs alone may change
+  // --epochs alone may change, and a default given explicitly is the same option.
+  auto e = f.train(model, "4", {"--resume", "--P", "2"});
   INFO(e.err);
   CHECK(e.exit_code == 0);
 }
