@@ -1016,11 +1016,21 @@ void register_model_commands(CLI::App& app, Context& ctx) {
   auto* exp = model->add_subcommand("export", "Write the whole model as JSON");
   exp->add_option("MODEL", export_path, "Model file")->required();
   exp->add_option("--format", export_format, "json")->check(CLI::IsMember({"json"}));
-  exp->add_option("--out", export_out, "Output file")->required();
+  exp->add_option("--out", export_out, "Output file ('-' for standard output)")->required();
   exp->callback([] {
     an::ModelFile m = an::load_model_file(export_path);
+    const std::string text = model_json(m, true).dump(2) + "\n";
+    if (export_out == "-") {
+      std::cout << text << std::flush;
+      return;
+    }
+    std::error_code ec;
+    if (std::filesystem::equivalent(export_out, export_path, ec)) {
+      // Writing over the model it reads destroyed it (found by a hostile-input probe).
+      throw Error("--out " + export_out + " is the model file itself: give another file");
+    }
     std::ofstream out(export_out, std::ios::binary);
-    out << model_json(m, true).dump(2) << '\n';
+    out << text;
     if (!out) throw Error(export_out + ": write failed");
   });
 }

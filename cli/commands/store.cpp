@@ -202,7 +202,10 @@ void register_store_commands(CLI::App& app, Context& ctx) {
   del->callback([&ctx] {
     auto db = ctx.open_existing_db();
     logger::MissionStore store(db);
-    store.get_mission(del_name);  // fails clearly before asking
+    const logger::MissionInfo mission = store.get_mission(del_name);  // fails before asking
+    // A live recorder holds the mission's lock: deleting under it lost every sample it had and
+    // would commit (found by a hostile-input probe). Held until the delete is done.
+    const logger::MissionLock lock(db.path(), mission.id);
     if (!yes && !confirm("delete mission '" + del_name + "' and all its data?")) {
       throw Error("not deleted: confirm with --yes (or answer y on a terminal)");
     }

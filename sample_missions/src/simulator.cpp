@@ -15,6 +15,7 @@ namespace {
 constexpr double kRadToDeg = 180.0 / std::numbers::pi;
 constexpr double kDegToRad = std::numbers::pi / 180.0;
 constexpr std::int64_t kNsPerSecond = 1'000'000'000;
+constexpr double kMaxDurationS = 86400.0;
 
 // Rounds to the nearest multiple of `step`. When 1/step is an integer (0.1, 0.5, 0.01) the
 // division by that integer gives the double nearest to k/10 etc., so that "0.3" is written as
@@ -78,8 +79,12 @@ void SimulationOptions::validate() const {
   }
   require(heading_hz % depth_hz == 0,
           "heading_hz must be a multiple of depth_hz (depth readings ride on heading rows)");
+  // The mission is built in memory (about 150 bytes per second of samples and state): a day
+  // bounds it, so that a typo (1e7) fails instead of exhausting the machine's memory.
   require(!duration_s || (std::isfinite(*duration_s) && *duration_s > 0.0),
           "the duration must be positive");
+  require(!duration_s || *duration_s <= kMaxDurationS,
+          "the duration must be at most 86400 s (a day of simulated mission)");
   const auto& s = sensors;
   for (double v : {s.depth_noise_m, s.heading_noise_deg, s.depth_resolution_m,
                    s.heading_resolution_deg, s.control_resolution, s.estimate_depth_noise_m,

@@ -192,6 +192,15 @@ TEST_CASE("model show and export describe the network", "[cli][model]") {
   auto out = (f.dir / "d.json").string();
   REQUIRE(run_anemone({"model", "export", model, "--format", "json", "--out", out}).exit_code == 0);
   CHECK(nlohmann::json::parse(anemone::test::read_file(out))["parameters"] == j["parameters"]);
+  // '-' is standard output; the model file itself is refused and left intact.
+  auto to_stdout = run_anemone({"model", "export", model, "--out", "-"});
+  REQUIRE(to_stdout.exit_code == 0);
+  CHECK(nlohmann::json::parse(to_stdout.out)["parameters"] == j["parameters"]);
+  const std::string before = anemone::test::read_file(model);
+  auto self = run_anemone({"model", "export", model, "--out", model});
+  CHECK(self.exit_code == 1);
+  CHECK(self.err.find("is the model file itself") != std::string::npos);
+  CHECK(anemone::test::read_file(model) == before);
 }
 
 TEST_CASE("a damaged model file is a clear error with exit code 1", "[cli][model]") {

@@ -181,6 +181,12 @@ TEST_CASE("a SIGKILL during traffic loses at most the last uncommitted batch, no
             anemone::test::run_anemone({"--db", db_path.string(), "check", "--recover", "--json"});
         live_check = nlohmann::json::parse(r.out, nullptr, false);
         live_check["exit_code"] = r.exit_code;
+        // Nor may `missions delete` take the mission from under it (it did, losing every
+        // sample; found by a hostile-input probe).
+        auto d = anemone::test::run_anemone(
+            {"--db", db_path.string(), "missions", "delete", "m", "--yes"});
+        live_check["delete_exit_code"] = d.exit_code;
+        live_check["delete_err"] = d.err;
       });
     }
   }
@@ -199,6 +205,10 @@ TEST_CASE("a SIGKILL during traffic loses at most the last uncommitted batch, no
   REQUIRE(live_check["recording"].size() == 1);
   CHECK(live_check["recording"][0]["mission"] == "m");
   CHECK(live_check["recording"][0]["pid"] == child);
+  CHECK(live_check["delete_exit_code"] == 1);
+  CHECK(live_check["delete_err"].get<std::string>().find("being recorded by another process (pid " +
+                                                         std::to_string(child) + ")") !=
+        std::string::npos);
 
   {
     auto db = Database::open(db_path);

@@ -344,6 +344,13 @@ TEST_CASE("invalid simulation options are refused with a reason", "[sample_missi
   o = {};
   o.duration_s = -1.0;
   CHECK_THROWS_AS(sm::simulate_plan(sm::PlanKind::Transit, o), anemone::Error);
+  // Regression (a hostile-input probe): 1e300 s overflowed the step count into an empty mission
+  // reported as -4.6e16 s, and 1e7 s ran the machine out of memory.
+  for (double huge : {1e7, 1e300}) {
+    o.duration_s = huge;
+    CHECK_THROWS_WITH(sm::simulate_plan(sm::PlanKind::Transit, o),
+                      Catch::Contains("at most 86400"));
+  }
   CHECK_THROWS_WITH(sm::parse_plan("transect"),
                     Catch::Contains("transit") && Catch::Contains("approach"));
 }

@@ -71,8 +71,8 @@ struct SimulationOptions {
   // disturbances, link), so that two plans flown with the same seed do not share their noise.
   // simulate_plan() sets it from the plan; 0 for a custom pilot.
   std::uint64_t noise_salt = 0;
-  // Mission length [s]; nullopt: the pilot's duration_s(). Longer than the plan holds its last
-  // setpoints; shorter truncates it.
+  // Mission length [s], at most 86400; nullopt: the pilot's duration_s(). Longer than the plan
+  // holds its last setpoints; shorter truncates it.
   std::optional<double> duration_s;
   int integration_hz = 200;
   int control_hz = 50;
