@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <set>
 
 #include "anemone/analysis/linear_init.hpp"
 #include "anemone/analysis/random.hpp"
@@ -801,24 +800,16 @@ void check_same_options(const ModelFile& checkpoint, TrainOptionValues given) {
   for (const auto& [key, value] : recorded->items()) {
     if (value.is_string()) before[key] = value.get<std::string>();
   }
-  // Compared resolved, so that a default given explicitly (--seed 1) is the same run.
+  // Compared resolved, so that a default given explicitly (--seed 1) is the same run: both then
+  // hold every option of the table.
   before = resolve_train_options(before);
   given = resolve_train_options(given);
-  before.erase("epochs");
-  given.erase("epochs");
-  if (before == given) return;
-  std::set<std::string> keys;
-  for (const auto& [key, value] : before) keys.insert(key);
-  for (const auto& [key, value] : given) keys.insert(key);
-  auto text = [](const TrainOptionValues& v, const std::string& key) {
-    const auto it = v.find(key);
-    if (it == v.end()) return "no --" + key;
-    return it->second.empty() ? "--" + key + " ''" : "--" + key + " " + it->second;
-  };
-  for (const std::string& key : keys) {
-    if (text(before, key) == text(given, key)) continue;
-    throw Error("the checkpoint was started with " + text(before, key) + ", this command gives " +
-                text(given, key) +
+  for (const auto& [key, value] : before) {
+    const std::string& now = given.at(key);
+    if (key == "epochs" || value == now) continue;
+    auto text = [&](const std::string& v) { return "--" + key + (v.empty() ? " ''" : " " + v); };
+    throw Error("the checkpoint was started with " + text(value) + ", this command gives " +
+                text(now) +
                 ": resume with the options it was started with (only --epochs may change), or "
                 "train afresh without --resume");
   }

@@ -3,22 +3,18 @@
 #include <cmath>
 #include <fstream>
 #include <initializer_list>
-#include <optional>
 #include <sstream>
 
 #include "anemone/logger/toml_checker.hpp"
+#include "anemone/schema/clock.hpp"
 #include "anemone/schema/error.hpp"
 
 namespace anemone::logger {
 namespace {
 
-// Mapping times are int64 nanoseconds: seconds beyond +-9.2e9 (about 292 years) cannot be held.
+// Mapping times are int64 nanoseconds (ns_from_seconds refuses what they cannot hold).
 const std::string kBeyondClock =
     "must be within +-9.2e9 s (times are nanoseconds in 64 bits, about 292 years)";
-std::optional<std::int64_t> nanoseconds(double seconds) {
-  if (!std::isfinite(seconds) || std::fabs(seconds) > 9.2e9) return std::nullopt;
-  return std::llround(seconds * 1e9);
-}
 
 // The mapping's checks: the shared ones (toml_checker.hpp) and its time columns.
 class Checker : public TomlChecker {
@@ -127,10 +123,10 @@ StreamMapping parse_stream(const Checker& c, const toml::table& t, std::size_t i
     c.known_keys(*row, rw, {"period_s", "start_s"});
     double period = *c.number(*row, "period_s", rw, true);
     if (period <= 0.0) c.fail(row->get("period_s"), rw, "key 'period_s' must be > 0");
-    s.period_ns = nanoseconds(period);
+    s.period_ns = ns_from_seconds(period);
     if (!s.period_ns) c.fail(row->get("period_s"), rw, "key 'period_s' " + kBeyondClock);
     if (*s.period_ns <= 0) c.fail(row->get("period_s"), rw, "key 'period_s' is below 1 ns");
-    const auto start = nanoseconds(c.number(*row, "start_s", rw, false).value_or(0.0));
+    const auto start = ns_from_seconds(c.number(*row, "start_s", rw, false).value_or(0.0));
     if (!start) c.fail(row->get("start_s"), rw, "key 'start_s' " + kBeyondClock);
     s.start_ns = *start;
   }
@@ -146,7 +142,7 @@ StreamMapping parse_stream(const Checker& c, const toml::table& t, std::size_t i
   if (auto hole = c.number(t, "max_hole_s", w, false)) {
     if (*hole <= 0.0)
       c.fail(t.get("max_hole_s"), Checker::key_where(w, "max_hole_s"), "expected a number > 0");
-    const auto ns = nanoseconds(*hole);
+    const auto ns = ns_from_seconds(*hole);
     if (!ns) c.fail(t.get("max_hole_s"), Checker::key_where(w, "max_hole_s"), kBeyondClock);
     s.max_hole_ns = *ns;
   }

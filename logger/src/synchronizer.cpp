@@ -22,6 +22,7 @@
 #include "anemone/logger/dataset.hpp"
 #include "anemone/logger/hash.hpp"
 #include "anemone/logger/timeline.hpp"
+#include "anemone/schema/clock.hpp"
 #include "anemone/schema/numbers.hpp"
 
 namespace anemone::logger {
@@ -30,9 +31,8 @@ namespace {
 constexpr double kNsPerSecond = 1e9;
 // A bound on the grid, so that a typo in --rate fails with a message instead of exhausting memory.
 constexpr std::int64_t kMaxGridPoints = 200'000'000;
-// Times are int64 nanoseconds: spans, gaps and offsets beyond about 292 years cannot be held,
-// and a grid finer than 1 ns would repeat its points (and spin the grid search).
-constexpr double kMaxSeconds = 9.2e9;
+// Times are int64 nanoseconds: gaps and offsets beyond kMaxClockSeconds cannot be held, and a
+// grid finer than 1 ns would repeat its points (and spin the grid search).
 constexpr double kMaxRateHz = 1e9;
 // Every grid time is origin + (its distance from the origin): both within this bound, the sum
 // stays within int64.
@@ -218,18 +218,19 @@ void SyncOptions::validate() const {
         "nanoseconds), got " +
         format_double(rate_hz));
   }
-  if (!std::isfinite(max_gap_s) || max_gap_s <= 0.0 || max_gap_s > kMaxSeconds) {
+  if (!std::isfinite(max_gap_s) || max_gap_s <= 0.0 || max_gap_s > kMaxClockSeconds) {
     throw Error(
         "the maximum gap must be a positive number of seconds up to 9.2e9 (times are "
         "nanoseconds in 64 bits), got " +
         format_double(max_gap_s));
   }
-  if (!std::isfinite(derive_window_s) || derive_window_s <= 0.0 || derive_window_s > kMaxSeconds) {
+  if (!std::isfinite(derive_window_s) || derive_window_s <= 0.0 ||
+      derive_window_s > kMaxClockSeconds) {
     throw Error("the derivative window must be a positive number of seconds up to 9.2e9, got " +
                 format_double(derive_window_s));
   }
   for (const auto& [stream, offset] : offsets_s) {
-    if (!std::isfinite(offset) || std::fabs(offset) > kMaxSeconds) {
+    if (!std::isfinite(offset) || std::fabs(offset) > kMaxClockSeconds) {
       throw Error("the offset of stream '" + stream +
                   "' must be a finite number of seconds within +-9.2e9 (times are nanoseconds "
                   "in 64 bits), got " +
@@ -541,21 +542,20 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
   }
 
   const Grid grid(origin, options.rate_hz);
-  // In floating point first: the span of hostile times can exceed what int64 counts.
-  const double span_points =
-      (static_cast<double>(span_b) - static_cast<double>(span_a)) / kNsPerSecond * options.rate_hz;
-  if (!(span_points <= static_cast<double>(kMaxGridPoints))) {
-    throw Error(
-        "a grid at " + format_double(options.rate_hz) + " Hz over " +
-        format_double((static_cast<double>(span_b) - static_cast<double>(span_a)) / kNsPerSecond) +
-        " s has more than " + std::to_string(kMaxGridPoints) + " points; choose a lower --rate");
+  const double span_s = (static_cast<double>(span_b) - static_cast<double>(span_a)) / kNsPerSecond;
+  auto too_many = [&](const std::string& points) {
+    return Error("a grid at " + format_double(options.rate_hz) + " Hz over " +
+                 format_fixed(span_s, 1) + " s has " + points + "; choose a lower --rate");
+  };
+
+  // Estimated in floating point first: the span of hostile times can exceed what int64 counts.
+  if (!(span_s * options.rate_hz <= static_cast<double>(kMaxGridPoints))) {
+    throw too_many("more than " + std::to_string(kMaxGridPoints) + " points");
   }
   report.grid_points_total = grid.last_at_or_before(span_b) - grid.first_at_or_after(span_a) + 1;
   if (report.grid_points_total > kMaxGridPoints) {
-    throw Error("a grid at " + format_double(options.rate_hz) + " Hz over " +
-                format_fixed(seconds(span_b - span_a), 1) + " s has " +
-                std::to_string(report.grid_points_total) + " points (at most " +
-                std::to_string(kMaxGridPoints) + "); choose a lower --rate");
+    throw too_many(std::to_string(report.grid_points_total) + " points (at most " +
+                   std::to_string(kMaxGridPoints) + ")");
   }
 
   Dataset ds;

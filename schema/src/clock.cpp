@@ -1,6 +1,7 @@
 #include "anemone/schema/clock.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <ctime>
 
@@ -25,5 +26,10 @@ std::string iso8601_from_ns(std::int64_t ns) {
 }
 
 std::string utc_now_iso8601() { return iso8601_from_ns(unix_now_ns()); }
+
+std::optional<std::int64_t> ns_from_seconds(double seconds) {
+  if (!std::isfinite(seconds) || std::fabs(seconds) > kMaxClockSeconds) return std::nullopt;
+  return std::llround(seconds * 1e9);
+}
 
 }  // namespace anemone
