@@ -143,8 +143,8 @@ void register_simulate(CLI::App& app, Context& ctx) {
       ->default_val(1.0)
       ->needs(udp);
   cmd->add_option("--duration", args.duration_s,
-                  "Mission length in seconds (default: the plan's; longer holds the last "
-                  "setpoints)")
+                  "Mission length in seconds, at most 86400 (default: the plan's; longer holds "
+                  "the last setpoints)")
       ->type_name("SECONDS")
       ->default_str("")  // 0 means "the plan's": do not print it as a default
       ->check(kPositiveNumber);
