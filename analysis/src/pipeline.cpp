@@ -807,7 +807,8 @@ void check_same_options(const ModelFile& checkpoint, TrainOptionValues given) {
   for (const auto& [key, value] : before) {
     const std::string& now = given.at(key);
     if (key == "epochs" || value == now) continue;
-    auto text = [&](const std::string& v) { return "--" + key + (v.empty() ? " ''" : " " + v); };
+    const std::string option = "--" + key;  // a structured binding: clang captures none
+    auto text = [&](const std::string& v) { return option + (v.empty() ? " ''" : " " + v); };
     throw Error("the checkpoint was started with " + text(value) + ", this command gives " +
                 text(now) +
                 ": resume with the options it was started with (only --epochs may change), or "
