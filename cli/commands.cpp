@@ -31,6 +31,21 @@ const CLI::Validator kPositiveNumber(
     },
     "POSITIVE");
 
+const CLI::Validator kSeed(
+    [](std::string& text) -> std::string {
+      const bool digits = !text.empty() && std::all_of(text.begin(), text.end(),
+                                                       [](char c) { return c >= '0' && c <= '9'; });
+      if (digits) {
+        try {
+          std::stoull(text);
+          return {};
+        } catch (const std::exception&) {  // beyond 2^64 - 1
+        }
+      }
+      return "expected a whole number from 0 to 18446744073709551615, got '" + text + "'";
+    },
+    "SEED");
+
 void register_all_commands(CLI::App& app, Context& ctx) {
   auto entries = registry();
   std::stable_sort(entries.begin(), entries.end(),

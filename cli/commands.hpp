@@ -21,6 +21,9 @@ void register_all_commands(CLI::App& app, Context& ctx);
 // A finite number > 0. CLI::PositiveNumber's message prints the range up to DBL_MAX in full
 // (a 300-digit number); this one says what is wanted and what was given.
 extern const CLI::Validator kPositiveNumber;
+// A whole number from 0 to 2^64 - 1 (a seed). CLI11 reads "-1" into an unsigned option as
+// 2^64 - 1 without a word; this refuses it.
+extern const CLI::Validator kSeed;
 
 }  // namespace anemone::cli
 

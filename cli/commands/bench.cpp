@@ -149,7 +149,7 @@ void register_bench(CLI::App& app, Context& ctx) {
       ->check(CLI::Range(1, 1000000));
   train->add_option("--threads", a.threads, "Worker threads (0: all cores)")
       ->check(CLI::Range(0, 1024));
-  train->add_option("--seed", a.seed, "Seed of the data and the initialization");
+  train->add_option("--seed", a.seed, "Seed of the data and the initialization")->check(kSeed);
   train->add_option("--window", a.window, "Training window length in samples")
       ->check(CLI::Range(2, std::numeric_limits<int>::max()));
   train->add_option("--batch-windows", a.batch_windows, "Windows per Adam step (0: all)")

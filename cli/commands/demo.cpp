@@ -122,7 +122,12 @@ class Demo {
       throw Error(args_.samples +
                   ": not the sample_missions folder (no vehicles/rov.toml); pass --samples DIR");
     }
-    fs::create_directories(out_ / "logs");
+    std::error_code ec;
+    if (fs::exists(out_, ec) && !fs::is_directory(out_, ec))
+      throw Error(out_.string() + ": exists and is not a folder (--out names the demo's folder)");
+    fs::create_directories(out_ / "logs", ec);
+    if (ec)
+      throw Error("cannot create the folder " + (out_ / "logs").string() + ": " + ec.message());
     // The demo starts over in its own folder: a previous run's database is replaced.
     for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(db_ + suffix);
     ctx_.log("demo: writing into " + out_.string());
@@ -302,7 +307,7 @@ void register_demo(CLI::App& app, Context& ctx) {
                   "binary")
       ->type_name("DIR")
       ->default_str("sample_missions");
-  cmd->add_option("--seed", args.seed, "Simulator seed");
+  cmd->add_option("--seed", args.seed, "Simulator seed")->check(kSeed);
   cmd->add_option("--speed", args.speed, "Replay speed of the simulated missions over UDP");
   cmd->add_option("--rate", args.rate, "Dataset grid rate in Hz");
   cmd->add_flag("--quick", args.quick, "Shorter missions (60 s) and sweep trials, for tests");

@@ -129,7 +129,8 @@ void register_simulate(CLI::App& app, Context& ctx) {
       ->required()
       ->check(CLI::IsMember({"transit", "approach"}));
   cmd->add_option("--seed", args.seed, "Seed of every random choice (same seed, same mission)")
-      ->default_val(1);
+      ->default_val(1)
+      ->check(kSeed);
   auto* mission = cmd->add_option("--mission", args.mission, "Write the mission into the database");
   auto* udp = cmd->add_option("--udp", args.udp, "Stream to a recorder at HOST:PORT")
                   ->type_name("HOST:PORT");

@@ -1,6 +1,7 @@
 // The demo end to end: real recorder processes fed over loopback UDP by the simulator, then the
 // rest of the pipeline, through the real binary.
 #include <catch2/catch.hpp>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "support.hpp"
@@ -13,6 +14,32 @@ TEST_CASE("demo --help shows the sample missions as a relative path, no build pa
   REQUIRE(r.exit_code == 0);
   CHECK(r.out.find("DIR=sample_missions") != std::string::npos);
   CHECK(r.out.find(anemone::test::source_dir().string()) == std::string::npos);
+}
+
+TEST_CASE("demo --out naming a file is refused before anything runs, and the file is kept",
+          "[cli][demo]") {
+  anemone::test::TempDir dir;
+  const auto file = dir / "notes.txt";
+  { std::ofstream(file) << "keep me\n"; }
+  auto r = run_anemone({"demo", "--out", file.string(), "--quick"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("exists and is not a folder") != std::string::npos);
+  CHECK(anemone::test::read_file(file) == "keep me\n");
+}
+
+TEST_CASE("a negative or oversized seed is refused, not wrapped to 2^64 - 1", "[cli][demo]") {
+  anemone::test::TempDir dir;
+  const auto db = (dir / "a.db").string();
+  for (const char* seed : {"-1", "18446744073709551616", "1.5"}) {
+    INFO(seed);
+    auto r = run_anemone(
+        {"--db", db, "simulate", "--plan", "transit", "--mission", "t", "--seed", seed});
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("expected a whole number from 0 to 18446744073709551615") !=
+          std::string::npos);
+    CHECK(run_anemone({"demo", "--out", (dir / "d").string(), "--seed", seed}).exit_code == 2);
+  }
+  CHECK_FALSE(std::filesystem::exists(dir / "a.db"));
 }
 
 TEST_CASE("the demo records both sample missions live and synchronizes them", "[cli][demo][slow]") {
