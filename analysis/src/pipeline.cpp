@@ -865,6 +865,34 @@ void warm_start(ModelFile& model, const ModelFile& from) {
   model.state = TrainerState{};
 }
 
+TrainOptionValues warm_start_options(const TrainOptionValues& given, const ModelFile& from) {
+  // The options that decide the network's shape: given any of them, the user chose it.
+  static constexpr const char* kArchitecture[] = {
+      "recipe",  "P",   "Q", "hidden", "layers", "input-layer", "output-activation",
+      "no-bias", "init"};
+  for (const char* name : kArchitecture) {
+    if (given.contains(name)) return given;
+  }
+  TrainOptionValues options = given;
+  auto inherit = [&](const std::string& name, const std::string& value) {
+    options.try_emplace(name, value);  // what the command gives wins
+  };
+  const auto recorded = from.info.find("given_options");
+  if (recorded != from.info.end() && recorded->is_object()) {
+    for (const auto& [name, value] : recorded->items()) {
+      const bool procedure =
+          name == "recipe" ||
+          std::find_if(std::begin(kRecipeKeys), std::end(kRecipeKeys),
+                       [&](const char* key) { return name == key; }) != std::end(kRecipeKeys);
+      if (procedure && value.is_string()) inherit(name, value.get<std::string>());
+    }
+  }
+  const auto chosen = from.info.find("recipe");
+  if (chosen != from.info.end() && chosen->is_object() && chosen->value("selected", false))
+    options["recipe"] = chosen->value("chosen", std::string("linear"));
+  return options;
+}
+
 nlohmann::json summary_to_json(const TrainSummary& s) {
   auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
   nlohmann::json curve_train = nlohmann::json::array(), curve_val = nlohmann::json::array();

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
 #include "anemone/analysis/pipeline.hpp"
@@ -191,6 +192,9 @@ an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionV
 void run_train_seeds(const Context& ctx, const TrainArgs& a) {
   if (a.resume) throw Error("--resume continues one model; --seeds trains an ensemble afresh");
   if (a.options.contains("seed")) throw Error("give either --seed or --seeds, not both");
+  if (!a.warm_start.empty()) {
+    throw Error("--warm-start starts one model from another; --seeds trains an ensemble afresh");
+  }
   const std::vector<std::uint64_t> seeds = parse_seed_list(a.seeds);
   an::TrainJob job = an::make_train_job(a.options);
   job.exclude = parse_exclusions(a.exclude, a.missions);
@@ -262,7 +266,11 @@ void run_train(const Context& ctx, const TrainArgs& a) {
     throw Error("--out " + a.out + " is a directory: give the model's file name");
   }
   if (!a.seeds.empty()) return run_train_seeds(ctx, a);
-  an::TrainJob job = an::make_train_job(a.options);
+  std::optional<an::ModelFile> from;
+  if (!a.warm_start.empty()) from = an::load_model_file(a.warm_start);
+  // A warm start without architecture options trains the model's own (its recipe's) network.
+  const an::TrainOptionValues options = from ? an::warm_start_options(a.options, *from) : a.options;
+  an::TrainJob job = an::make_train_job(options);
   job.exclude = parse_exclusions(a.exclude, a.missions);
   job.options.threads = a.threads;
 
@@ -293,17 +301,18 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   std::string stop_reason;
   an::RecipeChoice recipe;
   if (!resuming && a.warm_start.empty()) {
-    recipe = choose_recipe_logged(ctx, a.options, data, a.threads, signals, stop_reason);
+    recipe = choose_recipe_logged(ctx, options, data, a.threads, signals, stop_reason);
     an::apply_recipe(job, recipe);
   }
   an::ModelFile model = resuming ? an::resume_model(std::move(checkpoint), hashes, job.exclude,
-                                                    a.options, job.options.epochs, a.threads)
+                                                    options, job.options.epochs, a.threads)
                                  : an::new_model(job, data, a.missions, hashes);
-  if (!resuming) an::record_given_options(model, a.options);
+  if (!resuming) an::record_given_options(model, options);
   if (recipe.selected()) model.info["recipe"] = an::recipe_choice_json(recipe);
-  if (!resuming && !a.warm_start.empty()) {
-    an::warm_start(model, an::load_model_file(a.warm_start));
-    ctx.log("warm start from " + a.warm_start + " (its parameters and normalization)");
+  if (!resuming && from) {
+    an::warm_start(model, *from);
+    ctx.log("warm start from " + a.warm_start + " (its parameters and normalization" +
+            (options != a.options ? ", and its training options" : "") + ")");
   }
 
   const an::DynamicNetwork network(model.spec);

@@ -124,3 +124,46 @@ TEST_CASE("a recipe is not chosen when the command gives the model or a horizon"
   CHECK_THAT(r.err, Catch::Contains("'heading' is not one of --outputs (depth)"));
   CHECK_FALSE(std::filesystem::exists(f.dir / "refused.model"));
 }
+
+TEST_CASE(
+    "a warm start without architecture options trains the network of the model it starts from",
+    "[cli][model][recipe]") {
+  auto& f = fixture();
+  auto layers_of = [](const std::string& model) {
+    auto show = run_anemone({"model", "show", model, "--json"});
+    REQUIRE(show.exit_code == 0);
+    return nlohmann::json::parse(show.out)["layers_spec"].get<std::string>();
+  };
+  const std::vector<std::vector<std::string>> starts = {
+      {"--recipe", "deep", "--epochs", "3"},
+      {"--layers", "4:1:1:tanh,1:0:0:identity", "--init", "random", "--epochs", "3"},
+      {"--epochs", "3"}};
+  for (const auto& start : starts) {
+    INFO(start[0] << " " << start[1]);
+    const std::string from = (f.dir / "from.model").string();
+    auto r = f.train(from, start);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    // Only the data and an epoch count: before, every start but the default network's was
+    // refused ("cannot warm-start layers ... from a model with layers ...").
+    const std::string to = (f.dir / "to.model").string();
+    r = f.train(to, {"--warm-start", from, "--epochs", "2"}, false);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK(layers_of(to) == layers_of(from));
+    CHECK(nlohmann::json::parse(r.out)["epochs_run"].get<int>() <= 2);
+    if (start[0] != "--epochs") CHECK_THAT(r.err, Catch::Contains("and its training options"));
+  }
+  // An architecture given beside the warm start is the user's: refused when it differs.
+  const std::string deep = (f.dir / "deep.model").string();
+  REQUIRE(f.train(deep, {"--recipe", "deep", "--epochs", "3"}).exit_code == 0);
+  auto r = f.train((f.dir / "refused.model").string(), {"--warm-start", deep, "--hidden", "4"});
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err, Catch::Contains("cannot warm-start layers 4:2:2:tanh") &&
+                        Catch::Contains("from a model with layers 16:2:2:tanh,16:2:2:tanh"));
+  // An ensemble is trained afresh: a warm start beside --seeds is refused, not ignored.
+  r = f.train((f.dir / "refused.model").string(), {"--warm-start", deep, "--seeds", "1-2"});
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err, Catch::Contains("--seeds trains an ensemble afresh"));
+  CHECK_FALSE(std::filesystem::exists(f.dir / "refused.model"));
+}

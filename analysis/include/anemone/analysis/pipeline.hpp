@@ -200,6 +200,13 @@ void record_given_options(ModelFile& model, const TrainOptionValues& given);
 // seed still orders the training windows. Its baselines, provenance and options stay the new
 // ones. Error naming both when the architectures differ.
 void warm_start(ModelFile& model, const ModelFile& from);
+// The options a warm start from `from` trains with: `given` when it names the architecture
+// (--recipe, --P, --Q, --hidden, --layers, --input-layer, --output-activation, --no-bias,
+// --init: the user chose it); otherwise `given` plus what `from` was trained with where `given`
+// is silent (its given options of kRecipeKeys and --recipe, and the recipe --recipe auto chose
+// for it), so that a model of any recipe can be warm-started by naming its data alone, with
+// --epochs and the other options of the procedure still the command's to change.
+TrainOptionValues warm_start_options(const TrainOptionValues& given, const ModelFile& from);
 
 struct TrainCallbacks {
   std::function<void(const std::string&)> log;  // progress lines (online passes)
