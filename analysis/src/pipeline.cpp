@@ -808,7 +808,7 @@ void check_same_options(const ModelFile& checkpoint, TrainOptionValues given) {
     const std::string& now = given.at(key);
     if (key == "epochs" || value == now) continue;
     const std::string option = "--" + key;  // a structured binding: clang captures none
-    auto text = [&](const std::string& v) { return option + (v.empty() ? " ''" : " " + v); };
+    auto text = [&](const std::string& v) { return option + " " + (v.empty() ? "''" : v); };
     throw Error("the checkpoint was started with " + text(value) + ", this command gives " +
                 text(now) +
                 ": resume with the options it was started with (only --epochs may change), or "
@@ -874,17 +874,14 @@ TrainOptionValues warm_start_options(const TrainOptionValues& given, const Model
     if (given.contains(name)) return given;
   }
   TrainOptionValues options = given;
-  auto inherit = [&](const std::string& name, const std::string& value) {
-    options.try_emplace(name, value);  // what the command gives wins
-  };
   const auto recorded = from.info.find("given_options");
   if (recorded != from.info.end() && recorded->is_object()) {
-    for (const auto& [name, value] : recorded->items()) {
-      const bool procedure =
-          name == "recipe" ||
-          std::find_if(std::begin(kRecipeKeys), std::end(kRecipeKeys),
-                       [&](const char* key) { return name == key; }) != std::end(kRecipeKeys);
-      if (procedure && value.is_string()) inherit(name, value.get<std::string>());
+    std::vector<std::string> procedure(std::begin(kRecipeKeys), std::end(kRecipeKeys));
+    procedure.emplace_back("recipe");
+    for (const std::string& name : procedure) {
+      const auto value = recorded->find(name);
+      // What the command gives wins.
+      if (value != recorded->end() && value->is_string()) options.try_emplace(name, *value);
     }
   }
   const auto chosen = from.info.find("recipe");
