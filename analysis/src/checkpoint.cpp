@@ -21,6 +21,7 @@
 #include "anemone/logger/hash.hpp"
 #include "anemone/schema/error.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/schema/output_file.hpp"
 
 namespace anemone::analysis {
 
@@ -449,6 +450,18 @@ void save_checkpoint(const std::filesystem::path& path, const Checkpoint& checkp
 }
 
 void write_file_atomically(const std::filesystem::path& path, const std::string& bytes) {
+  if (schema::check_output_file(path)) {  // a FIFO or a device: written in place
+    const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+    if (fd < 0) throw Error("cannot write " + path.string() + ": " + std::strerror(errno));
+    try {
+      write_all(fd, bytes, path);
+    } catch (...) {
+      ::close(fd);
+      throw;
+    }
+    ::close(fd);
+    return;
+  }
   const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
   const std::filesystem::path tmp =
       dir / ("." + path.filename().string() + ".tmp." + std::to_string(::getpid()));

@@ -16,6 +16,7 @@
 #include "anemone/logger/export.hpp"
 #include "anemone/logger/recorder.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/schema/output_file.hpp"
 #include "commands.hpp"
 
 namespace anemone::cli {
@@ -265,6 +266,9 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   if (std::filesystem::is_directory(a.out)) {
     throw Error("--out " + a.out + " is a directory: give the model's file name");
   }
+  // Refused now, not after the training (a database, a journal).
+  schema::check_output_file(a.out);
+  schema::check_output_file(checkpoint_path(a.out));
   if (!a.seeds.empty()) return run_train_seeds(ctx, a);
   std::optional<an::ModelFile> from;
   if (!a.warm_start.empty()) from = an::load_model_file(a.warm_start);
@@ -567,10 +571,10 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
     for (const auto& c : data.output_channels) names.push_back(c.name);
     std::vector<std::int64_t> ids;
     for (std::size_t s = 0; s < data.segments(); ++s) ids.push_back(static_cast<std::int64_t>(s));
-    std::ofstream out(a.predictions, std::ios::binary);
-    if (!out) throw Error(a.predictions + ": cannot write");
-    an::write_predictions_csv(out, names, ids, data.start_s, data.rate_hz, data.outputs, applied);
-    if (!out) throw Error(a.predictions + ": write failed");
+    logger::write_output(a.predictions, [&](std::ostream& out) -> std::int64_t {
+      an::write_predictions_csv(out, names, ids, data.start_s, data.rate_hz, data.outputs, applied);
+      return 0;
+    });
   }
   if (a.json) {
     auto j = nlohmann::json::parse(an::report_to_json(report));
@@ -690,28 +694,28 @@ void run_predict(const Context& ctx, const PredictArgs& a) {
   // a controls file has no outputs to track.
   auto predicted = an::model_output(models, data, an::EvalMode::Simulation, {},
                                     a.mission.empty() ? std::optional<double>(0.0) : std::nullopt);
-  std::ofstream out(a.out, std::ios::binary);
-  if (!out) throw Error(a.out + ": cannot write");
-  out << "segment,time_s";
-  for (const auto& n : settings.inputs) out << ',' << logger::csv_field(n);
-  for (const auto& n : settings.outputs) out << ',' << logger::csv_field(n + "_model");
-  out << '\n';
-  for (std::size_t s = 0; s < data.segments(); ++s) {
-    for (an::Index k = 0; k < predicted[s].rows(); ++k) {
-      out << s << ','
-          << (file_times.empty()
-                  ? format_double(logger::grid_time_s(data.start_s[s], data.rate_hz, k))
-                  : file_times[static_cast<std::size_t>(k)]);
-      for (an::Index c = 0; c < data.inputs[s].cols(); ++c) {
-        out << ',' << format_double(data.inputs[s](k, c));
+  logger::write_output(a.out, [&](std::ostream& out) -> std::int64_t {
+    out << "segment,time_s";
+    for (const auto& n : settings.inputs) out << ',' << logger::csv_field(n);
+    for (const auto& n : settings.outputs) out << ',' << logger::csv_field(n + "_model");
+    out << '\n';
+    for (std::size_t s = 0; s < data.segments(); ++s) {
+      for (an::Index k = 0; k < predicted[s].rows(); ++k) {
+        out << s << ','
+            << (file_times.empty()
+                    ? format_double(logger::grid_time_s(data.start_s[s], data.rate_hz, k))
+                    : file_times[static_cast<std::size_t>(k)]);
+        for (an::Index c = 0; c < data.inputs[s].cols(); ++c) {
+          out << ',' << format_double(data.inputs[s](k, c));
+        }
+        for (an::Index c = 0; c < predicted[s].cols(); ++c) {
+          out << ',' << format_double(predicted[s](k, c));
+        }
+        out << '\n';
       }
-      for (an::Index c = 0; c < predicted[s].cols(); ++c) {
-        out << ',' << format_double(predicted[s](k, c));
-      }
-      out << '\n';
     }
-  }
-  if (!out) throw Error(a.out + ": write failed");
+    return 0;
+  });
   ctx.log("predicted " + std::to_string(data.samples()) + " samples into " + a.out);
 }
 
@@ -1038,9 +1042,10 @@ void register_model_commands(CLI::App& app, Context& ctx) {
       // Writing over the model it reads destroyed it (found by a hostile-input probe).
       throw Error("--out " + export_out + " is the model file itself: give another file");
     }
-    std::ofstream out(export_out, std::ios::binary);
-    out << text;
-    if (!out) throw Error(export_out + ": write failed");
+    logger::write_output(export_out, [&](std::ostream& out) -> std::int64_t {
+      out << text;
+      return 0;
+    });
   });
 }
 

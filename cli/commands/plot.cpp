@@ -3,6 +3,7 @@
 #include <fstream>
 
 #include "anemone/logger/dataset.hpp"
+#include "anemone/logger/export.hpp"
 #include "anemone/logger/store.hpp"
 #include "anemone/reports/quick_look.hpp"
 #include "anemone/reports/render.hpp"
@@ -31,9 +32,10 @@ void run_plot(const Context& ctx, const PlotArgs& a) {
     const std::string bytes = ext == ".png"   ? reports::render_png(figure)
                               : ext == ".svg" ? reports::render_svg(figure)
                                               : reports::render_pdf(figure);
-    std::ofstream out(a.out, std::ios::binary);
-    out << bytes;
-    if (!out) throw Error(a.out + ": write failed");
+    logger::write_output(a.out, [&](std::ostream& out) -> std::int64_t {
+      out << bytes;
+      return 0;
+    });
   };
   if (a.raw) {
     const reports::Figure figure = reports::raw_figure(store, mission, a.channels);

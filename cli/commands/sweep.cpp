@@ -532,35 +532,34 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
     return higher_better ? mx > my : mx < my;
   });
 
-  if (!a.csv.empty()) {
-    std::ofstream out(a.csv, std::ios::binary);
-    if (!out) throw Error(a.csv + ": cannot write");
-    out << "key,state,fold,seed,configuration,parameters,epochs_run,seconds,horizon,output,rmse,"
-           "nrmse,fit_pct,max_abs\n";
-    for (const auto& t : list) {
-      const std::string head =
-          t["key"].get<std::string>() + "," + t["state"].get<std::string>() + "," +
-          std::to_string(t["fold"].get<int>()) + "," +
-          std::to_string(t["seed"].get<std::uint64_t>()) + "," +
-          logger::csv_field(configuration_label(t["configuration"], spec.grid)) + ",";
-      if (!t.contains("metrics")) {
-        out << head << ",,,,,,,,\n";
-        continue;
-      }
-      for (const auto& [h, per] : t["metrics"].items()) {
-        for (const auto& [channel, m] : per.items()) {
-          out << head << t.value("parameters", 0) << ',' << t.value("epochs_run", 0) << ','
-              << format_double(t.value("seconds", 0.0)) << ',' << h << ','
-              << logger::csv_field(channel);
-          for (const char* f : {"rmse", "nrmse", "fit_pct", "max_abs"}) {
-            out << ',' << (m[f].is_number() ? format_double(m[f].get<double>()) : "");
+  if (!a.csv.empty())
+    logger::write_output(a.csv, [&](std::ostream& out) -> std::int64_t {
+      out << "key,state,fold,seed,configuration,parameters,epochs_run,seconds,horizon,output,rmse,"
+             "nrmse,fit_pct,max_abs\n";
+      for (const auto& t : list) {
+        const std::string head =
+            t["key"].get<std::string>() + "," + t["state"].get<std::string>() + "," +
+            std::to_string(t["fold"].get<int>()) + "," +
+            std::to_string(t["seed"].get<std::uint64_t>()) + "," +
+            logger::csv_field(configuration_label(t["configuration"], spec.grid)) + ",";
+        if (!t.contains("metrics")) {
+          out << head << ",,,,,,,,\n";
+          continue;
+        }
+        for (const auto& [h, per] : t["metrics"].items()) {
+          for (const auto& [channel, m] : per.items()) {
+            out << head << t.value("parameters", 0) << ',' << t.value("epochs_run", 0) << ','
+                << format_double(t.value("seconds", 0.0)) << ',' << h << ','
+                << logger::csv_field(channel);
+            for (const char* f : {"rmse", "nrmse", "fit_pct", "max_abs"}) {
+              out << ',' << (m[f].is_number() ? format_double(m[f].get<double>()) : "");
+            }
+            out << '\n';
           }
-          out << '\n';
         }
       }
-    }
-    if (!out) throw Error(a.csv + ": write failed");
-  }
+      return static_cast<std::int64_t>(list.size());
+    });
   if (a.json) {
     nlohmann::json ranking = nlohmann::json::array();
     for (const Row* r : ranked) {

@@ -15,6 +15,7 @@
 
 #include "anemone/logger/timeline.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/schema/output_file.hpp"
 
 namespace anemone::logger {
 
@@ -122,6 +123,14 @@ std::int64_t write_output(const std::filesystem::path& path,
   if (path == "-") {
     std::int64_t n = write(std::cout);
     std::cout.flush();
+    return n;
+  }
+  if (schema::check_output_file(path)) {  // a FIFO or a device: written in place
+    std::ofstream file(path, std::ios::binary);
+    if (!file) throw Error("cannot write " + path.string() + ": " + std::strerror(errno));
+    const std::int64_t n = write(file);
+    file.flush();
+    if (!file) throw Error("cannot write " + path.string());
     return n;
   }
   const std::filesystem::path tmp =

@@ -196,6 +196,50 @@ TEST_CASE("backup never replaces an existing file unless --force, nor the databa
   CHECK(missions() == 0);
 }
 
+TEST_CASE("no output option writes over a database, its journal, or a device node",
+          "[cli][store]") {
+  test::TempDir dir;
+  const auto db = (dir / "campaign.db").string();
+  REQUIRE(run_anemone({"--db", db, "-q", "simulate", "--plan", "transit", "--mission", "t",
+                       "--duration", "20"})
+              .exit_code == 0);
+  REQUIRE(run_anemone({"--db", db, "-q", "sync", "--mission", "t", "--rate", "10"}).exit_code == 0);
+  const auto model = (dir / "m.model").string();
+  REQUIRE(run_anemone({"--db", db, "-q", "train", "--mission", "t", "--rate", "10", "--hidden", "2",
+                       "--epochs", "1", "--out", model})
+              .exit_code == 0);
+  const auto other = (dir / "other.db").string();
+  REQUIRE(run_anemone({"--db", other, "init"}).exit_code == 0);
+  auto missions = [&] {
+    auto d = schema::Database::open(db);
+    return logger::MissionStore(d).list_missions().size();
+  };
+  // Each wrote over the file before (exit 0), losing every mission in it.
+  for (const std::string& target : {db, other, db + "-wal"}) {
+    for (const std::vector<std::string>& command :
+         {std::vector<std::string>{"export", "--mission", "t", "--out", target},
+          {"predict", "--model", model, "--mission", "t", "--out", target},
+          {"model", "export", model, "--out", target},
+          {"eval", "--model", model, "--mission", "t", "--export-predictions", target},
+          {"train", "--mission", "t", "--rate", "10", "--hidden", "2", "--epochs", "1", "--out",
+           target}}) {
+      INFO(command[0] << " onto " << target);
+      std::vector<std::string> args = {"--db", db, "-q"};
+      args.insert(args.end(), command.begin(), command.end());
+      auto r = run_anemone(args);
+      CHECK(r.exit_code == 1);
+      CHECK((r.err.find("is an SQLite database: not replaced") != std::string::npos ||
+             r.err.find("belongs to the database") != std::string::npos));
+      CHECK(missions() == 1);
+    }
+  }
+  CHECK(run_anemone({"--db", other, "missions"}).exit_code == 0);
+  // A device is written into, not replaced by a regular file (as root, rename would do that).
+  auto r = run_anemone({"--db", db, "-q", "export", "--mission", "t", "--out", "/dev/null"});
+  CHECK(r.exit_code == 0);
+  CHECK(std::filesystem::is_character_file("/dev/null"));
+}
+
 TEST_CASE("backup during writes gives a consistent copy", "[cli][store][slow]") {
   test::TempDir dir;
   auto db_path = dir / "live.db";
