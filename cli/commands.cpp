@@ -46,6 +46,12 @@ const CLI::Validator kSeed(
     },
     "SEED");
 
+const CLI::Validator kNonEmpty(
+    [](const std::string& text) -> std::string {
+      return text.empty() ? "must not be empty (give the id or a unique prefix of it)" : "";
+    },
+    "");
+
 void register_all_commands(CLI::App& app, Context& ctx) {
   auto entries = registry();
   std::stable_sort(entries.begin(), entries.end(),

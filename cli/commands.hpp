@@ -24,6 +24,9 @@ extern const CLI::Validator kPositiveNumber;
 // A whole number from 0 to 2^64 - 1 (a seed). CLI11 reads "-1" into an unsigned option as
 // 2^64 - 1 without a word; this refuses it.
 extern const CLI::Validator kSeed;
+// Not empty: for ids taken as prefixes (an empty prefix, e.g. an unset shell variable, would
+// match the newest dataset or sweep).
+extern const CLI::Validator kNonEmpty;
 
 }  // namespace anemone::cli
 

@@ -247,12 +247,20 @@ struct ConsoleRun {
     };
     return o;
   }
-  // Ends the progress line; Error naming the signal when one stopped the run.
-  void finish(const std::string& id, std::int64_t left) const {
+  // Ends the progress line; Error naming the signal when one stopped the run, or the trials
+  // left when the run ended before every trial did (`sweep cancel`, or trials another process
+  // still runs): `sweep run && report` must not report a partial sweep.
+  void finish(const std::string& id, const sw::TrialCounts& c) const {
     if (tty && !ctx.quiet) std::cerr << '\n';
+    const std::int64_t left = c.pending + c.running;
     if (!reason.empty()) {
       throw Error("sweep " + id + " stopped by " + reason + " with " + std::to_string(left) +
                   " trial(s) left; run the same command again to resume");
+    }
+    if (left > 0) {  // the run waits for other processes' trials: it was cancelled
+      throw Error("sweep " + id + " was cancelled (sweep cancel) with " + std::to_string(left) +
+                  " of " + std::to_string(c.total()) +
+                  " trial(s) left; run the same command again to continue it");
     }
   }
 };
@@ -287,7 +295,7 @@ void run_run_mpi(const Context& ctx, const RunArgs& a, CLI::App& command) {
   const sw::MpiRunSummary s = sw::run_sweep_mpi_root(mpi, ctx.db_path(), prepare, options);
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  console.finish(id, s.counts.pending + s.counts.running);
+  console.finish(id, s.counts);
   const auto& t = s.traffic;
   const double per_trial = s.finished > 0 ? 1.0 / static_cast<double>(s.finished) : 0.0;
   if (a.json) {
@@ -340,7 +348,7 @@ void run_spec(const Context& ctx, const sw::SweepSpec& spec, const RunArgs& a) {
     sw::RunOptions options = console.options(a);
     options.workers = a.workers;
     counts = sw::run_sweep(db.path(), p, options);
-    console.finish(id, counts.pending + counts.running);
+    console.finish(id, counts);
   }
   if (a.json) {
     nlohmann::json j = {{"sweep_id", id},
@@ -400,7 +408,7 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
   const sw::TrialCounts c = store.counts(sweep.id);
   const std::int64_t abandoned = c.running > 0 ? store.abandoned(sweep.id) : 0;
   // The rate over the last hour of finished trials (or since the first one, when sooner).
-  const std::int64_t recent = store.finished_since(sweep.id, 3600.0);
+  const sw::TrialStore::Recent recent = store.finished_since(sweep.id, 3600.0);
   double seconds_sum = 0;
   std::int64_t finished = 0;
   for (const auto& t : store.trials(sweep.id)) {
@@ -409,7 +417,8 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
       ++finished;
     }
   }
-  const double per_hour = static_cast<double>(recent);
+  const double per_hour =
+      recent.trials > 0 ? static_cast<double>(recent.trials) / recent.span_s * 3600.0 : 0.0;
   const double eta =
       per_hour > 0 ? static_cast<double>(c.pending + c.running) / per_hour * 3600 : std::nan("");
   if (json) {
@@ -432,8 +441,9 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
     std::cout << abandoned << " running trial(s) held by a process that is gone (a killed run or "
               << "MPI job): the next sweep run takes them over from their checkpoints\n";
   }
-  std::cout << format_fixed(per_hour, 0) << " trials finished in the last hour, ETA "
-            << duration_text(eta) << '\n';
+  std::cout << recent.trials << " trial(s) finished in the last "
+            << duration_text(recent.trials > 0 ? recent.span_s : 3600.0) << " ("
+            << format_fixed(per_hour, 0) << " per hour), ETA " << duration_text(eta) << '\n';
 }
 
 // ---- results ---------------------------------------------------------------------------------
@@ -766,7 +776,7 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
   static bool delete_yes = false;
   auto* del = sweep->add_subcommand(
       "delete", "Delete a sweep and the trials no other sweep uses (their models too)");
-  del->add_option("SWEEP_ID", delete_id, "Sweep id or unique prefix")->required();
+  del->add_option("SWEEP_ID", delete_id, "Sweep id or unique prefix")->required()->check(kNonEmpty);
   del->add_flag("--yes", delete_yes, "Do it (without --yes: say what would be deleted)");
   del->callback([&ctx] {
     auto db = ctx.open_existing_db();
@@ -822,7 +832,7 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
   static std::string export_key, export_out;
   auto* ex = sweep->add_subcommand(
       "export-model", "Write a done trial's model as a model file for eval, predict and model");
-  ex->add_option("--trial", export_key, "Trial key or unique prefix")->required();
+  ex->add_option("--trial", export_key, "Trial key or unique prefix")->required()->check(kNonEmpty);
   ex->add_option("--out", export_out, "Model file to write")->required()->type_name("MODEL");
   ex->callback([&ctx] {
     auto db = ctx.open_existing_db();

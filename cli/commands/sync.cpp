@@ -289,7 +289,7 @@ void register_sync_commands(CLI::App& app, Context& ctx) {
   auto* del = list->add_subcommand("delete", "Delete a dataset of the mission");
   static std::string del_hash;
   static bool yes = false;
-  del->add_option("HASH", del_hash, "Dataset hash or unique prefix")->required();
+  del->add_option("HASH", del_hash, "Dataset hash or unique prefix")->required()->check(kNonEmpty);
   del->add_option("--mission", list_mission, "Mission name");
   del->add_flag("-y,--yes", yes, "Do not ask for confirmation");
   del->callback([&ctx] {

@@ -109,7 +109,16 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
           break;
         }
         auto claimed = ws.claim(id, me, options.lease_s);
-        if (!claimed) break;
+        if (!claimed) {
+          // Nothing to claim. Trials another process runs (two `sweep run`s of one spec) are
+          // waited for, so that the run returns when the sweep has finished: their leases pass
+          // to this worker when that process dies (claim() above), and `sweep run && sweep
+          // report` never reports a partial sweep.
+          if (ws.counts(id).running == 0) break;
+          for (int i = 0; i < 20 && !stopping(); ++i)
+            std::this_thread::sleep_for(std::chrono::milliseconds(50));
+          continue;
+        }
         const TrialSpec& trial = *by_key.at(claimed->key);
         std::optional<an::ModelFile> resume;
         if (!claimed->checkpoint.empty()) {

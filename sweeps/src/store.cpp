@@ -2,7 +2,9 @@
 
 #include <signal.h>
 #include <unistd.h>
+#include <algorithm>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <fstream>
@@ -243,9 +245,11 @@ std::int64_t TrialStore::abandoned(const std::string& sweep_id) {
   return n;
 }
 
-std::int64_t TrialStore::finished_since(const std::string& sweep_id, double seconds) {
+TrialStore::Recent TrialStore::finished_since(const std::string& sweep_id, double seconds) {
   auto s = db_.prepare(
-      "SELECT count(*) FROM sweep_trials st JOIN trials t ON t.key = st.trial_key "
+      "SELECT count(*), (julianday('now') - min(julianday(t.finished_at) - "
+      "coalesce(t.seconds, 0) / 86400.0)) * 86400.0 "
+      "FROM sweep_trials st JOIN trials t ON t.key = st.trial_key "
       "WHERE st.sweep_id = ? AND t.state IN ('done', 'failed') AND t.finished_at >= ?");
   const auto since = std::chrono::system_clock::now() -
                      std::chrono::duration_cast<std::chrono::system_clock::duration>(
@@ -255,7 +259,10 @@ std::int64_t TrialStore::finished_since(const std::string& sweep_id, double seco
                    std::chrono::duration_cast<std::chrono::nanoseconds>(since.time_since_epoch())
                        .count()));
   s.step();
-  return s.column_int(0);
+  Recent r;
+  r.trials = s.column_int(0);
+  if (r.trials > 0) r.span_s = std::clamp(s.column_double(1), 1.0, seconds);
+  return r;
 }
 
 std::optional<ClaimedTrial> TrialStore::claim(const std::string& sweep_id, const WorkerId& worker,

@@ -408,6 +408,88 @@ TEST_CASE("random SIGKILLs of a sweep never lose or duplicate a trial and change
   std::fflush(stdout);
 }
 
+namespace {
+
+// `anemone ARGS...` started in the background, its stdout and stderr into `log`.
+pid_t spawn_anemone(std::vector<std::string> args, const std::filesystem::path& log) {
+  args.insert(args.begin(), anemone::test::anemone_binary().string());
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    std::FILE* out = std::fopen(log.c_str(), "w");
+    if (out) {
+      ::dup2(::fileno(out), 1);
+      ::dup2(::fileno(out), 2);
+    }
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+int exit_code_of(pid_t pid) {
+  int status = 0;
+  if (::waitpid(pid, &status, 0) != pid || !WIFEXITED(status)) return -1;
+  return WEXITSTATUS(status);
+}
+
+}  // namespace
+
+TEST_CASE("two runs of one sweep both return when every trial has ended; a cancelled run fails",
+          "[cli][sweep]") {
+  anemone::test::TempDir dir;
+  const auto db = (dir / "s.db").string();
+  // Four trials of about a second each on the sample missions.
+  anemone::test::write_file(
+      dir / "s.toml",
+      "name = \"two\"\n[data]\nmissions = [\"transit\", \"approach\"]\nrate = 10\n" +
+          sample_imports() +
+          "[train]\nepochs = 3000\n"
+          "window = 200\npatience = 0\n[grid]\n"
+          "hidden = [\"4\", \"8\"]\nP = [1, 2]\n[cv]\n"
+          "scheme = \"train_test\"\ntrain = [\"transit\"]\n"
+          "test = [\"approach\"]\n");
+  const std::string spec = (dir / "s.toml").string();
+  const pid_t first = spawn_anemone({"--db", db, "-q", "sweep", "run", spec}, dir / "a.log");
+  std::this_thread::sleep_for(300ms);
+  const pid_t second = spawn_anemone({"--db", db, "-q", "sweep", "run", spec}, dir / "b.log");
+  // Before, the one that ran out of pending trials first exited 0 while the other still ran one.
+  const int a = exit_code_of(first), b = exit_code_of(second);
+  INFO(anemone::test::read_file(dir / "a.log") << anemone::test::read_file(dir / "b.log"));
+  CHECK(a == 0);
+  CHECK(b == 0);
+  auto status = nlohmann::json::parse(run_anemone({"--db", db, "sweep", "status", "--json"}).out);
+  CHECK(status["done"] == 4);
+  CHECK(status["running"] == 0);
+
+  // Cancelled after its first trial: the run ends with trials left, and says so with exit 1.
+  const auto db2 = (dir / "c.db").string();
+  const pid_t run = spawn_anemone({"--db", db2, "-q", "sweep", "run", spec}, dir / "c.log");
+  for (int i = 0; i < 600; ++i) {
+    auto st = run_anemone({"--db", db2, "sweep", "status", "--json"});
+    if (st.exit_code == 0 && nlohmann::json::parse(st.out)["done"].get<int>() >= 1) break;
+    std::this_thread::sleep_for(50ms);
+  }
+  REQUIRE(run_anemone({"--db", db2, "sweep", "cancel"}).exit_code == 0);
+  CHECK(exit_code_of(run) == 1);
+  CHECK_THAT(anemone::test::read_file(dir / "c.log"),
+             Catch::Contains("was cancelled (sweep cancel) with") &&
+                 Catch::Contains("run the same command again to continue it"));
+
+  // An empty id (an unset shell variable) is refused, not read as the prefix of every id: it
+  // deleted the latest sweep, and the mission's newest dataset.
+  auto r = run_anemone({"--db", db, "sweep", "delete", "", "--yes"});
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("must not be empty"));
+  r = run_anemone({"--db", db, "datasets", "delete", "", "--mission", "transit", "--yes"});
+  CHECK(r.exit_code == 2);
+  CHECK(run_anemone({"--db", db, "sweep", "status"}).exit_code == 0);
+  r = run_anemone({"--db", db, "datasets", "--mission", "transit", "--json"});
+  CHECK(nlohmann::json::parse(r.out)["datasets"].size() == 1);
+}
+
 TEST_CASE("a configuration that diverges ends failed with its reason and the rest finish",
           "[cli][sweep]") {
   anemone::test::TempDir dir;

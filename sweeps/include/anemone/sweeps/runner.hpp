@@ -1,7 +1,8 @@
 #pragma once
 // Running a sweep on one machine: prepare (import missing missions, synchronize every mission
 // once, make the folds and the trials, record them all as pending), then run the trials on
-// worker threads, each with its own database connection, until none is left.
+// worker threads, each with its own database connection, until every trial has ended (trials
+// another process runs are waited for, and taken over if it dies).
 //
 // Resume: a killed sweep continues where it stopped (store.hpp: leases of dead processes are
 // taken over at once, others after `lease_s`); finished trials never run again; a long trial

@@ -107,8 +107,14 @@ class TrialStore {
   // killed sweep, a crashed MPI job: rank 0's PID holds its leases): the next claim() takes them
   // over at once. Leases of other hosts are not counted (their processes cannot be checked).
   std::int64_t abandoned(const std::string& sweep_id);
-  // Trials of the sweep that finished (done or failed) in the last `seconds`, by finished_at.
-  std::int64_t finished_since(const std::string& sweep_id, double seconds);
+  // Trials of the sweep that finished (done or failed) in the last `seconds`, by finished_at,
+  // and the seconds they span: from the earliest one's start (finished_at - its seconds), at
+  // most `seconds` ago, to now. Their count over the span is the sweep's recent rate.
+  struct Recent {
+    std::int64_t trials = 0;
+    double span_s = 0.0;
+  };
+  Recent finished_since(const std::string& sweep_id, double seconds);
 
   // The next trial of the sweep to run, the dearest first (TrialSpec::cost, then the sweep's
   // order): a pending one, or a running one
