@@ -32,6 +32,17 @@ schema::Database Context::open_existing_db() const {
                 "(of ANEMONE_DB or ./anemone.db, or of --db FILE); init, import, record and "
                 "simulate --mission create a database");
   }
+  if (std::error_code ec; std::filesystem::is_directory(path, ec))
+    throw Error(path.string() + " is a folder, not a database file (give --db FILE)");
+  if (std::error_code ec;
+      std::filesystem::is_regular_file(path, ec) && std::filesystem::file_size(path, ec) == 0) {
+    // SQLite takes an empty file for an empty database, and a read-only command then gave it
+    // the whole schema (exit 0) as if it had been one.
+    throw Error(path.string() +
+                " is an empty file (0 bytes), not an anemone database; nothing was written "
+                "(`anemone --db " +
+                path.string() + " init` makes it one)");
+  }
   schema::OpenOptions options;
   options.create = false;
   return schema::Database::open(path, options);

@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
     std::cerr << "anemone: error: " << e.what() << '\n';
     return 1;
   } catch (const std::exception& e) {
-    std::cerr << "anemone: error: " << e.what() << '\n';
+    std::cerr << "anemone: error: " << anemone::describe(e) << '\n';
     return 1;
   }
   return 0;

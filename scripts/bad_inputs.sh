@@ -65,6 +65,13 @@ try "an unknown channel" $A --db $db train --mission good --rate 10 --inputs tau
 try "--inputs with an unterminated quote" $A --db $db train --mission good --rate 10 --inputs '"tau_x' --out x.model
 try "report into a path that is a file" $A --db $db report --model good.model --mission good --out good.model/sub
 try "export to a missing folder" $A --db $db export --mission good --format csv --out nodir/x.csv
+try "export onto the database itself" $A --db $db export --mission good --format csv --out $db
+try "train --out onto another database" $A --db $db train --mission good --rate 10 --hidden 4 --epochs 1 --out other.db
+try "a mission named twice" $A --db $db train --mission good --mission good --rate 10 --out x.model
+try "--P 3000" $A --db $db train --mission good --rate 10 --P 3000 --out x.model
+: > empty.db
+try "an empty file as --db" $A --db empty.db missions
+try "datasets delete with an empty hash" $A --db $db datasets delete "" --mission good --yes
 N="x'); DROP TABLE missions;--"
 try "mission named like SQL injection" $A --db $db simulate --plan transit --mission "$N" --duration 5
 sqlite3 $db "SELECT name FROM missions" | grep -c "DROP TABLE" | sed 's/^/  stored verbatim rows: /'

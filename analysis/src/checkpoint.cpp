@@ -490,8 +490,10 @@ void write_file_atomically(const std::filesystem::path& path, const std::string&
 }
 
 Checkpoint load_checkpoint(const std::filesystem::path& path) {
+  if (std::filesystem::is_directory(path))
+    throw Error(path.string() + " is a folder, not a checkpoint");
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error("cannot open checkpoint " + path.string());
+  if (!in) throw Error("cannot open checkpoint " + path.string() + ": " + std::strerror(errno));
   std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   return checkpoint_from_bytes(content, path.string());
 }

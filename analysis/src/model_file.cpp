@@ -4,6 +4,9 @@
 #include <fmt/ranges.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <optional>
@@ -164,8 +167,10 @@ namespace {
 constexpr const char* kEnsembleMagic = "anemone-ensemble";
 
 std::string read_file(const std::string& path) {
+  if (std::filesystem::is_directory(path))
+    throw Error(path + " is a folder, not a model file (train --out writes one)");
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error("cannot open model file " + path);
+  if (!in) throw Error("cannot open model file " + path + ": " + std::strerror(errno));
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 

@@ -45,9 +45,9 @@ void NetworkSpec::Validate() const {
       const LayerSpec& s = stack[l];
       const std::string where = prefix + "layer " + std::to_string(l) + ": ";
       if (s.neurons < 1) throw Error(where + "needs at least one neuron");
-      if (s.P < 0 || s.Q < 0) {
-        throw Error(where + "orders must be >= 0 (got P=" + std::to_string(s.P) +
-                    ", Q=" + std::to_string(s.Q) + ")");
+      if (s.P < 0 || s.Q < 0 || s.P > kMaxFilterOrder || s.Q > kMaxFilterOrder) {
+        throw Error(where + "orders must be from 0 to " + std::to_string(kMaxFilterOrder) +
+                    " (got P=" + std::to_string(s.P) + ", Q=" + std::to_string(s.Q) + ")");
       }
       if (s.single_input && s.neurons != m) {
         throw Error(where + "a single-input layer needs one neuron per input (" +

@@ -21,6 +21,12 @@ SequenceSet load_sequences(logger::MissionStore& store, const std::vector<std::s
                            std::vector<std::string>* hashes,
                            const std::function<void(const std::string&)>& log) {
   if (missions.empty()) throw Error("no mission given (--mission NAME)");
+  for (std::size_t i = 0; i < missions.size(); ++i) {
+    // Read twice, its samples would count twice (and a validation tail copy training data).
+    if (std::find(missions.begin(), missions.begin() + static_cast<std::ptrdiff_t>(i),
+                  missions[i]) != missions.begin() + static_cast<std::ptrdiff_t>(i))
+      throw Error("mission '" + missions[i] + "' is named twice: give each mission once");
+  }
   if (!dataset_hash.empty() && missions.size() > 1) {
     throw Error("--dataset names one dataset: give exactly one --mission with it");
   }
@@ -634,7 +640,10 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   for (const auto& h : split_names(v.at("hidden"))) arch.hidden.push_back(*parse_int(h));
   arch.P = integer("P");
   arch.Q = integer("Q");
-  if (arch.P < 0 || arch.Q < 0) throw Error("--P and --Q must be >= 0");
+  if (arch.P < 0 || arch.Q < 0 || arch.P > kMaxFilterOrder || arch.Q > kMaxFilterOrder) {
+    throw Error("--P and --Q must be from 0 to " + std::to_string(kMaxFilterOrder) + " (got " +
+                std::to_string(arch.P) + " and " + std::to_string(arch.Q) + ")");
+  }
   arch.output_activation = parse_activation(v.at("output-activation"));
   arch.bias = v.at("no-bias") != "true";
 

@@ -19,6 +19,12 @@ std::string describe(sqlite3* db, int rc) {
     message +=
         " (the database file or its folder is read-only: commands that write need "
         "writable storage; commands that only read still work)";
+  } else if ((code & 0xff) == SQLITE_CORRUPT) {
+    message +=
+        " (the database file is damaged: `anemone check` says where; restore it from a copy "
+        "made by `anemone backup`)";
+  } else if ((code & 0xff) == SQLITE_CANTOPEN) {
+    message += " (the folder must exist and the path must name a file, not a folder)";
   }
   return message;
 }

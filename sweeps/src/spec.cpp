@@ -63,6 +63,8 @@ class Reader : public logger::TomlChecker {
     for (const auto& item : *a) {
       auto s = item.value_exact<std::string>();
       if (!s) fail(&item, where, "expected strings");
+      if (std::find(out.begin(), out.end(), *s) != out.end())
+        fail(&item, where, "'" + *s + "' is listed twice");
       out.push_back(*s);
     }
     return out;
@@ -379,6 +381,20 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
         r.fail(&item, "[retrain] configurations", std::to_string(*v) + " is listed twice");
       spec.retrain_configurations.push_back(static_cast<int>(*v));
     }
+  }
+  // The trials: configurations x seeds x folds (counted in floating point: a grid can overflow).
+  double trials = static_cast<double>(spec.seeds.size());
+  for (const auto& axis : spec.grid) trials *= static_cast<double>(axis.values.size());
+  if (spec.scheme == CvScheme::BlockedKFold) {
+    trials *= spec.folds * (spec.per_mission ? static_cast<double>(spec.missions.size()) : 1.0);
+  } else if (spec.scheme == CvScheme::LeaveOneMissionOut) {
+    trials *= static_cast<double>(spec.missions.size());
+  }
+  if (trials > static_cast<double>(kMaxSweepTrials)) {
+    r.fail(root.get("grid"), "[grid]",
+           "the sweep would have " + format_double(trials) + " trials, more than " +
+               std::to_string(kMaxSweepTrials) +
+               " (each is a training): split the grid into several sweeps");
   }
   return spec;
 }

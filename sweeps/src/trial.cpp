@@ -319,7 +319,7 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
     out.done = true;
   } catch (const std::exception& e) {
     out.done = false;
-    out.reason = e.what();
+    out.reason = describe(e);
   }
   return out;
 }

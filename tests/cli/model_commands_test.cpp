@@ -340,6 +340,24 @@ TEST_CASE(
   check_error(run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
                            "--exclude", "transit=0:10"}),
               "mission 'transit' is not one of --mission (approach)");
+  // A mission named twice was read twice: twice the samples, a validation tail of copies.
+  check_error(f.train((f.dir / "twice.model").string(), "1", {"--mission", "transit"}),
+              "mission 'transit' is named twice");
+  check_error(run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
+                           "--mission", "approach"}),
+              "mission 'approach' is named twice");
+  // Orders beyond 100: an epoch at P = 3000 ran for minutes, deaf to SIGTERM.
+  check_error(f.train((f.dir / "p.model").string(), "1", {"--P", "3000"}),
+              "--P and --Q must be from 0 to 100 (got 3000 and 2)");
+  check_error(run_anemone({"--db", f.db, "train", "--mission", "transit", "--rate", "10",
+                           "--layers", "4:2:101:tanh,2:0:0", "--init", "random", "--out",
+                           (f.dir / "p.model").string()}),
+              "orders must be from 0 to 100 (got P=2, Q=101)");
+  // A folder as the model: said so, not a stream error.
+  check_error(run_anemone({"--db", f.db, "eval", "--model", f.dir.path().string(), "--mission",
+                           "approach"}),
+              "is a folder, not a model file");
+  CHECK_FALSE(std::filesystem::exists(f.dir / "twice.model"));
 }
 
 TEST_CASE("--exclude removes a stretch of mission time from training and evaluation",

@@ -196,6 +196,22 @@ TEST_CASE("backup never replaces an existing file unless --force, nor the databa
   CHECK(missions() == 0);
 }
 
+TEST_CASE("an empty file or a folder as --db is refused, and the empty file stays empty",
+          "[cli][store]") {
+  test::TempDir dir;
+  const auto empty = dir / "empty.db";
+  test::write_file(empty, "");
+  for (const char* command : {"missions", "check"}) {
+    auto r = run_anemone({"--db", empty.string(), command});
+    CHECK(r.exit_code == 1);
+    CHECK(r.err.find("is an empty file (0 bytes), not an anemone database") != std::string::npos);
+  }
+  CHECK(std::filesystem::file_size(empty) == 0);  // it became a whole database before
+  auto r = run_anemone({"--db", dir.path().string(), "missions"});
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("is a folder, not a database file") != std::string::npos);
+}
+
 TEST_CASE("no output option writes over a database, its journal, or a device node",
           "[cli][store]") {
   test::TempDir dir;

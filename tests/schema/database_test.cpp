@@ -65,6 +65,31 @@ TEST_CASE("a file that is not SQLite is reported as not a database", "[schema]")
   CHECK_THROWS_WITH(Database::open(dir / "junk.db"), Catch::Contains("not an anemone database"));
 }
 
+TEST_CASE("a damaged database says so and where to turn", "[schema]") {
+  anemone::test::TempDir dir;
+  {
+    auto db = Database::open(dir / "good.db");
+    db.exec("CREATE TABLE t (x BLOB)");
+    for (int i = 0; i < 200; ++i) db.exec("INSERT INTO t VALUES (randomblob(1000))");
+  }
+  const std::string bytes = anemone::test::read_file(dir / "good.db");
+  anemone::test::write_file(dir / "half.db", bytes.substr(0, bytes.size() / 2));
+  CHECK_THROWS_WITH(
+      [&] {
+        auto db = Database::open(dir / "half.db");
+        db.exec("SELECT count(*), sum(length(x)) FROM t");
+        (void)db.integrity_problems();
+        auto s = db.prepare("SELECT sum(length(x)) FROM t");
+        s.step();
+      }(),
+      Catch::Contains("malformed") && Catch::Contains("the database file is damaged"));
+}
+
+TEST_CASE("an out-of-memory failure is told as such, not as std::bad_alloc", "[schema]") {
+  CHECK_THAT(anemone::describe(std::bad_alloc()), Catch::StartsWith("out of memory"));
+  CHECK(anemone::describe(Error("plain")) == "plain");
+}
+
 TEST_CASE("a transaction rolls back unless committed", "[schema]") {
   auto db = Database::open_memory();
   db.exec("CREATE TABLE t (x INTEGER)");

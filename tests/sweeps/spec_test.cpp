@@ -41,6 +41,18 @@ TEST_CASE("spec errors name the file, the line and the key", "[sweeps][spec]") {
                     Catch::Contains("test = [...]"));
   CHECK_THROWS_WITH(parse(kHead + "[eval]\nhorizons = [5, 5.0]\n"),
                     Catch::Contains("listed twice"));
+  // A mission listed twice was trained on twice (its samples counted double).
+  CHECK_THROWS_WITH(
+      parse(kHead + "[cv]\nscheme = \"train_test\"\ntrain = [\"a\", \"a\"]\ntest = [\"b\"]\n"),
+      Catch::Contains("line 7") && Catch::Contains("'a' is listed twice"));
+  // A grid beyond kMaxSweepTrials (a million trials took about 6 GB to plan) is refused at once.
+  std::string lrs;
+  for (int i = 1; i <= 400; ++i) lrs += (i > 1 ? ", " : "") + std::to_string(i) + "e-5";
+  CHECK_THROWS_WITH(parse(kHead + "[grid]\nlr = [" + lrs + "]\nwindow = [" +
+                          "100, 200, 300]\nhidden = [\"1\", \"2\", \"3\", \"4\"]\n"
+                          "[cv]\nfolds = 100\nseeds = [1, 2]\n"),
+                    Catch::Contains("960000 trials, more than 100000"));
+  CHECK_NOTHROW(parse(kHead + "[grid]\nlr = [" + lrs + "]\n[cv]\nfolds = 100\n"));
 }
 
 TEST_CASE("paths in a spec are relative to the spec file", "[sweeps][spec]") {

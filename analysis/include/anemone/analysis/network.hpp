@@ -58,6 +58,11 @@ enum class InputLayer { Pass, Dynamic };
 std::string_view to_string(InputLayer input_layer);
 InputLayer parse_input_layer(std::string_view text);
 
+// The largest IIR order P or Q of a neuron. Identification uses orders of 1 to 4 (the paper's
+// are 1 and 2); the cost grows about as P^3 and an epoch at P = 3000 ran for minutes without a
+// chance to stop, so larger orders are refused.
+constexpr int kMaxFilterOrder = 100;
+
 // One layer of dynamic neurons. P = Q = 0 is a static neuron (y = F(g b_0 phi)).
 struct LayerSpec {
   int neurons = 1;

@@ -7,6 +7,7 @@
 // from SQLite, Boost and Qt are caught where they are called and rethrown as anemone::Error with
 // context. Programmer errors are asserts. The CLI prints what() on one line and exits 1.
 
+#include <new>
 #include <stdexcept>
 #include <string>
 
@@ -16,5 +17,15 @@ class Error : public std::runtime_error {
  public:
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };
+
+// What to tell a user about `e`: its message, except where the standard library's says nothing
+// to them (std::bad_alloc's "std::bad_alloc").
+inline std::string describe(const std::exception& e) {
+  if (dynamic_cast<const std::bad_alloc*>(&e)) {
+    return "out of memory: the job needs more memory than this machine gives it (fewer or "
+           "smaller layers, lower orders, a smaller grid, or a lower --rate)";
+  }
+  return e.what();
+}
 
 }  // namespace anemone

@@ -42,6 +42,9 @@ struct RankBy {
   std::string horizon;           // a horizon of [eval]; default: the first
 };
 
+// The most trials one sweep holds (a million cheap trials needed about 6 GB to plan).
+constexpr std::int64_t kMaxSweepTrials = 100000;
+
 struct SweepSpec {
   std::string name;
   std::filesystem::path path;  // the file read ("" when parsed from text)
