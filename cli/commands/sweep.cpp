@@ -606,8 +606,11 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
   int rank = 1;
   for (const Row* r : ranked) {
     const double m = mean(r->values);
-    std::printf("%4d  %-40s %10d %10s %6d %6d %9s\n", rank++, r->label.c_str(), r->parameters,
-                std::isfinite(m) ? format_fixed(m, 4).c_str() : "-", r->done, r->failed,
+    // A configuration without a scored trial has no rank (and no parameter count yet).
+    const bool scored = std::isfinite(m);
+    std::printf("%4s  %-40s %10s %10s %6d %6d %9s\n", scored ? std::to_string(rank++).c_str() : "-",
+                r->label.c_str(), r->done ? std::to_string(r->parameters).c_str() : "-",
+                scored ? format_fixed(m, 4).c_str() : "-", r->done, r->failed,
                 duration_text(r->done ? r->seconds / r->done : NAN).c_str());
   }
   if (!baselines.empty()) {

@@ -135,6 +135,16 @@ LoadedSweepReport load_sweep_report(schema::Database& db, const SweepReportReque
     }
   }
   if (in.trials.empty()) {
+    const auto failed = std::find_if(trials.begin(), trials.end(),
+                                     [](const auto& t) { return t.state == "failed"; });
+    const bool ended =
+        !trials.empty() && std::all_of(trials.begin(), trials.end(),
+                                       [](const auto& t) { return t.state == "failed"; });
+    if (ended) {  // running it again would do nothing
+      throw Error("sweep " + sweep.id + " in " + db.path().string() + ": every trial failed (" +
+                  failed->reason + "); nothing to report. anemone sweep results " + sweep.id +
+                  " lists each trial's reason");
+    }
     throw Error("sweep " + sweep.id + " in " + db.path().string() +
                 " has no done trial yet: run it first (anemone sweep run)");
   }

@@ -525,6 +525,34 @@ test = ["approach"]
       CHECK(t["state"] == "done");
     }
   }
+  // The failed configuration has no rank and no parameter count (it read "2 ... 0" before).
+  r = run_anemone({"--db", db.string(), "sweep", "results"});
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::Matches("(.|\n)*\n   1  lr=0\\.005 (.|\n)*") &&
+                        Catch::Matches("(.|\n)*\n   -  lr=1e\\+300 +- +- +0 +1 (.|\n)*"));
+
+  // Every trial failed: the report says so and why, not "run it first".
+  anemone::test::write_file(dir / "allbad.toml", R"(name = "allbad"
+[data]
+missions = ["transit", "approach"]
+rate = 10
+[train]
+epochs = 20
+clip = 0
+window = 200
+[grid]
+lr = [1e300]
+[cv]
+scheme = "train_test"
+train = ["transit"]
+test = ["approach"]
+)");
+  REQUIRE(run_anemone({"--db", db.string(), "-q", "sweep", "run", (dir / "allbad.toml").string()})
+              .exit_code == 0);
+  r = run_anemone({"--db", db.string(), "report", "--out", (dir / "rep").string()});
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err,
+             Catch::Contains("every trial failed (") && Catch::Contains("nothing to report"));
 }
 
 TEST_CASE("a trial that gives no architecture chooses its recipe as its train command does",
