@@ -292,6 +292,20 @@ void register_store_commands(CLI::App& app, Context& ctx) {
     }
     db.backup_to(out);
     ctx.log("backed up " + db.path().string() + " to " + out);
+    // The copy is page for page the database's: damage comes with it. Said, not refused (a
+    // copy of a damaged file is still what one salvages from).
+    std::vector<std::string> problems;
+    try {
+      auto copy = schema::Database::open(out, {.create = false, .read_only = true});
+      problems = copy.integrity_problems();
+    } catch (const Error& e) {
+      problems = {e.what()};
+    }
+    if (!problems.empty()) {
+      std::cerr << "anemone: warning: the copy, like " << db.path().string() << ", has "
+                << problems.size() << " integrity problem(s) (the first: " << problems.front()
+                << "); `anemone check` lists them\n";
+    }
   });
 }
 

@@ -685,7 +685,8 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
       "Trials, configurations, parameter counts and the estimated time on this machine "
       "(from a short calibration of the real trainer), before committing a night");
   p->add_option("SPEC", plan.spec, "Sweep spec (TOML)")->required();
-  p->add_option("--workers", plan.workers, "Workers the estimate assumes");
+  p->add_option("--workers", plan.workers, "Workers the estimate assumes")
+      ->check(CLI::Range(1, 4096));
   p->add_option("--calibration-epochs", plan.calibration_epochs,
                 "Epochs timed per calibrated configuration");
   p->add_flag("--json", plan.json, "Print one JSON document");
@@ -699,7 +700,8 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
       "trial has ended, done or failed");
   r->add_option("SPEC", run.spec, "Sweep spec (TOML)")->required();
   r->add_option("--workers", run.workers,
-                "Trials trained at once, one thread each (results do not depend on it)");
+                "Trials trained at once, one thread each (results do not depend on it)")
+      ->check(CLI::Range(1, 4096));
   r->add_option("--checkpoint-every", run.checkpoint_every_s,
                 "Seconds between a long trial's saved trainer states");
   r->add_option("--lease", run.lease_s,
@@ -727,7 +729,8 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
   rt->add_option("--mission", retrain.missions, "New mission (repeatable)")->required();
   rt->add_option("--top", retrain.top, "How many of the best configurations")
       ->check(kPositiveNumber);
-  rt->add_option("--workers", retrain.run.workers, "Trials trained at once, one thread each");
+  rt->add_option("--workers", retrain.run.workers, "Trials trained at once, one thread each")
+      ->check(CLI::Range(1, 4096));
   rt->add_option("--checkpoint-every", retrain.run.checkpoint_every_s,
                  "Seconds between a long trial's saved trainer states");
   rt->add_option("--lease", retrain.run.lease_s,

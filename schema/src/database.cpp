@@ -302,8 +302,16 @@ std::vector<std::string> Database::integrity_problems() {
   std::vector<std::string> problems;
   Statement stmt = prepare("PRAGMA integrity_check");
   while (stmt.step()) {
-    std::string line = stmt.column_text(0);
-    if (line != "ok") problems.push_back(line);
+    // One row may hold several problems, a line each.
+    std::string row = stmt.column_text(0);
+    if (row == "ok") continue;
+    std::size_t start = 0;
+    auto add = [&](std::string line) {  // "*** in database main ***" heads the list
+      if (!line.empty() && !line.starts_with("*** in database")) problems.push_back(line);
+    };
+    for (std::size_t end; (end = row.find('\n', start)) != std::string::npos; start = end + 1)
+      add(row.substr(start, end - start));
+    add(row.substr(start));
   }
   Statement fk = prepare("PRAGMA foreign_key_check");
   while (fk.step()) {

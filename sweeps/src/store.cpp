@@ -30,9 +30,17 @@ std::string blob_text(const schema::Statement& s, int column) {
   return {reinterpret_cast<const char*>(b.data()), b.size()};
 }
 
-nlohmann::json json_column(const schema::Statement& s, int column) {
+// A JSON column; `what` names it in the Error when the stored text is not JSON (a damaged row:
+// one of them made every command on the sweep print nlohmann's raw parse error).
+nlohmann::json json_column(const schema::Statement& s, int column, const std::string& what) {
   if (s.is_null(column)) return nullptr;
-  return nlohmann::json::parse(s.column_text(column));
+  auto parsed = nlohmann::json::parse(s.column_text(column), nullptr, false);
+  if (parsed.is_discarded()) {
+    throw Error(what +
+                " is damaged in the database (not JSON): restore the database from a backup, or "
+                "delete that sweep (anemone sweep delete)");
+  }
+  return parsed;
 }
 
 // A process on this host that is gone: kill(pid, 0) says no such process, or the process is a
@@ -62,9 +70,10 @@ SweepRecord read_sweep(const schema::Statement& s) {
   r.name = s.column_text(1);
   r.spec_path = s.column_text(2);
   r.spec_text = s.column_text(3);
-  r.spec_json = nlohmann::json::parse(s.column_text(4));
-  r.datasets = nlohmann::json::parse(s.column_text(5));
-  r.folds = nlohmann::json::parse(s.column_text(6));
+  const std::string sweep = "sweep " + r.id;
+  r.spec_json = json_column(s, 4, sweep + "'s spec");
+  r.datasets = json_column(s, 5, sweep + "'s datasets");
+  r.folds = json_column(s, 6, sweep + "'s folds");
   r.kernels = s.column_text(7);
   r.state = s.column_text(8);
   r.created_at = s.column_text(9);
@@ -384,13 +393,14 @@ std::vector<TrialRecord> TrialStore::trials(const std::string& sweep_id) {
     r.fold_index = static_cast<int>(s.column_int(2));
     r.state = s.column_text(3);
     r.reason = s.column_text(4);
-    r.configuration = json_column(s, 5);
-    r.fold = json_column(s, 6);
+    const std::string trial = "trial " + r.key.substr(0, 12) + " of sweep " + sweep_id;
+    r.configuration = json_column(s, 5, trial + ": its configuration");
+    r.fold = json_column(s, 6, trial + ": its fold");
     r.seed = static_cast<std::uint64_t>(s.column_int(7));
     r.train_command = s.column_text(8);
     r.kernels = s.column_text(9);
-    r.result = json_column(s, 10);
-    r.curve = json_column(s, 11);
+    r.result = json_column(s, 10, trial + ": its result");
+    r.curve = json_column(s, 11, trial + ": its learning curve");
     r.seconds = s.column_double(12);
     r.attempts = static_cast<int>(s.column_int(13));
     out.push_back(std::move(r));

@@ -256,6 +256,30 @@ TEST_CASE("no output option writes over a database, its journal, or a device nod
   CHECK(std::filesystem::is_character_file("/dev/null"));
 }
 
+TEST_CASE("backup of a damaged database warns that the copy is damaged too", "[cli][store]") {
+  test::TempDir dir;
+  const auto db = dir / "damaged.db";
+  make_mission(db, "m", 20000);
+  std::string bytes = test::read_file(db);
+  REQUIRE(bytes.size() > 16384);
+  for (std::size_t i = bytes.size() / 2; i < bytes.size() / 2 + 4096; ++i) bytes[i] = '\xab';
+  test::write_file(db, bytes);
+  auto r = run_anemone({"--db", db.string(), "backup", "--out", (dir / "copy.db").string()});
+  INFO(r.err);
+  CHECK(r.exit_code == 0);  // a copy of a damaged file is still what one salvages from
+  CHECK(r.err.find("has ") != std::string::npos);
+  CHECK(r.err.find("integrity problem(s)") != std::string::npos);
+  auto check = run_anemone({"--db", db.string(), "check"});
+  CHECK(check.exit_code == 1);
+  // Each problem once, as many as check prints (it said "1 problem(s)" for many lines before).
+  std::size_t lines = 0;
+  for (std::size_t at = check.out.find("problem: "); at != std::string::npos;
+       at = check.out.find("problem: ", at + 1))
+    ++lines;
+  CHECK(lines > 0);
+  CHECK(check.err.find("found " + std::to_string(lines) + " problem(s)") != std::string::npos);
+}
+
 TEST_CASE("backup during writes gives a consistent copy", "[cli][store][slow]") {
   test::TempDir dir;
   auto db_path = dir / "live.db";

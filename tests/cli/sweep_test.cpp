@@ -488,6 +488,20 @@ TEST_CASE("two runs of one sweep both return when every trial has ended; a cance
   CHECK(run_anemone({"--db", db, "sweep", "status"}).exit_code == 0);
   r = run_anemone({"--db", db, "datasets", "--mission", "transit", "--json"});
   CHECK(nlohmann::json::parse(r.out)["datasets"].size() == 1);
+  r = run_anemone({"--db", db, "sweep", "run", spec, "--workers", "0"});
+  CHECK(r.exit_code == 2);  // a usage error, before any dataset is synchronized
+
+  // A trial row whose stored JSON is damaged: named, instead of nlohmann's raw parse error.
+  {
+    auto database = anemone::schema::Database::open(db);
+    database.exec("UPDATE trials SET result = '{\"metrics\": ' WHERE rowid = 1");
+  }
+  for (const char* command : {"status", "results"}) {
+    r = run_anemone({"--db", db, "sweep", command});
+    CHECK(r.exit_code == 1);
+    CHECK_THAT(r.err, Catch::Contains("of sweep ") &&
+                          Catch::Contains(": its result is damaged in the database (not JSON)"));
+  }
 }
 
 TEST_CASE("a configuration that diverges ends failed with its reason and the rest finish",
