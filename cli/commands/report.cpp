@@ -1,6 +1,8 @@
 // report: the report of one model (or a seed ensemble) on one mission, written in every format
 // asked for. The work is reports::load_model_report (the calls `eval` makes) and
 // reports::build_model_report; this file parses options and names the files.
+#include <algorithm>
+#include <cmath>
 #include <thread>
 
 #include "anemone/analysis/pipeline.hpp"
@@ -23,6 +25,7 @@ struct ReportArgs {
   std::vector<std::string> horizons = {"inf"};
   std::vector<std::string> formats;  // empty: all
   std::optional<double> warmup;
+  bool horizons_given = false;  // --horizons on the command line (the default is "inf")
 };
 
 std::string join(const std::vector<std::string>& items, const std::string& separator) {
@@ -68,8 +71,20 @@ void run_sweep_report(const Context& ctx, const ReportArgs& a,
 
 void run_report(const Context& ctx, const ReportArgs& a) {
   const std::vector<reports::Format> formats = reports::parse_formats(join(a.formats, ","));
+  if (a.out.empty() || a.out == "-") {
+    throw Error("--out names the report's folder (a report is several files; '" + a.out +
+                "' is none)");
+  }
+  if (a.warmup && !(*a.warmup >= 0 && std::isfinite(*a.warmup)))
+    throw Error("--warmup must be a number of seconds >= 0, got " + format_double(*a.warmup));
   if (a.models.empty()) {
     if (!a.mission.empty()) throw Error("--mission goes with --model (the report of one model)");
+    if (a.horizons_given || a.warmup) {
+      // Ignored before, without a word: the sweep's own settings are what its report shows.
+      throw Error(
+          "--horizons and --warmup go with --model (the report of one model); a sweep's report "
+          "shows the horizons and warm-up its trials were evaluated with (the spec's [eval])");
+    }
     run_sweep_report(ctx, a, formats);
     return;
   }
@@ -79,7 +94,13 @@ void run_report(const Context& ctx, const ReportArgs& a) {
   request.models = a.models;
   request.mission = a.mission;
   request.horizons_s.clear();
-  for (const auto& h : a.horizons) request.horizons_s.push_back(analysis::parse_horizon(h));
+  for (const auto& h : a.horizons) {
+    const double horizon = analysis::parse_horizon(h);
+    if (std::find(request.horizons_s.begin(), request.horizons_s.end(), horizon) !=
+        request.horizons_s.end())
+      throw Error("--horizons: " + h + " is given twice");
+    request.horizons_s.push_back(horizon);
+  }
   request.warmup_s = a.warmup;
   request.provenance.database = ctx.db_path().string();
   request.provenance.program_version = std::string("anemone ") + ANEMONE_VERSION;
@@ -124,7 +145,10 @@ void register_report(CLI::App& app, Context& ctx) {
   cmd->add_option("--warmup", args->warmup,
                   "Warm-up excluded from metrics per segment, seconds (default: 5 grid samples)")
       ->type_name("SECONDS");
-  cmd->callback([args, &ctx] { run_report(ctx, *args); });
+  cmd->callback([args, cmd, &ctx] {
+    args->horizons_given = cmd->count("--horizons") > 0;
+    run_report(ctx, *args);
+  });
 }
 
 }  // namespace

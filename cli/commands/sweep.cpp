@@ -688,7 +688,8 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
   p->add_option("--workers", plan.workers, "Workers the estimate assumes")
       ->check(CLI::Range(1, 4096));
   p->add_option("--calibration-epochs", plan.calibration_epochs,
-                "Epochs timed per calibrated configuration");
+                "Epochs timed per calibrated configuration")
+      ->check(CLI::Range(1, 1000000));
   p->add_flag("--json", plan.json, "Print one JSON document");
   p->callback([&ctx] { run_plan(ctx, plan); });
 

@@ -81,4 +81,24 @@ TEST_CASE("report refuses an unknown format and a missing model with exit code 1
                                "--mission", "approach", "--out", (f.dir / "y").string()});
   CHECK(no_model.exit_code == 1);
   CHECK(run_anemone({"--db", f.db, "report", "--mission", "approach"}).exit_code == 2);
+  // Accepted before: two identical tables, a folder named "-", a negative warm-up; and a
+  // sweep's report ignored --horizons and --warmup.
+  auto refused = [&](std::vector<std::string> extra, const std::string& text) {
+    std::vector<std::string> args = {"--db", f.db, "report"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    auto r = run_anemone(args);
+    INFO(r.err);
+    CHECK(r.exit_code == 1);
+    CHECK(r.err.find(text) != std::string::npos);
+  };
+  const std::string out = (f.dir / "z").string();
+  refused({"--model", f.model, "--mission", "approach", "--out", out, "--horizons", "2,2"},
+          "--horizons: 2 is given twice");
+  refused({"--model", f.model, "--mission", "approach", "--out", "-"},
+          "--out names the report's folder");
+  refused({"--model", f.model, "--mission", "approach", "--out", out, "--warmup", "-5"},
+          "--warmup must be a number of seconds >= 0, got -5");
+  refused({"--out", out, "--horizons", "5"}, "--horizons and --warmup go with --model");
+  CHECK_FALSE(std::filesystem::exists(out));
+  CHECK_FALSE(std::filesystem::exists("-"));
 }
