@@ -144,7 +144,10 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
   SweepSpec spec;
   spec.text = text;
   r.known_keys(root, "", {"name", "data", "train", "grid", "cv", "eval", "report", "retrain"});
-  if (const auto* n = root.get("name")) spec.name = r.text(*n, "name");
+  if (const auto* n = root.get("name")) {
+    spec.name = r.text(*n, "name");
+    if (spec.name.empty()) r.fail(n, "name", "must not be empty");
+  }
   if (spec.name.empty()) r.fail(&root, "", "missing key 'name' (the sweep's name, a string)");
 
   // [data]
@@ -223,14 +226,6 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
         axis.values.push_back(v);
       }
       spec.grid.push_back(axis);
-    }
-  }
-  // Options that exclude each other (layers with hidden, ...) fail now, not trial by trial.
-  for (const auto& config : spec.configurations()) {
-    try {
-      an::resolve_train_options(config);
-    } catch (const Error& e) {
-      throw Error(name + ": " + e.what());
     }
   }
 
@@ -395,6 +390,58 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
            "the sweep would have " + format_double(trials) + " trials, more than " +
                std::to_string(kMaxSweepTrials) +
                " (each is a training): split the grid into several sweeps");
+  }
+  // Values train would refuse (a rate of 0, epochs 0, P = -1, lr < 0) fail now, naming their
+  // line, not after the missions are synchronized: [data] and [train] together, then each grid
+  // value beside them.
+  auto refused = [&](const an::TrainOptionValues& config) -> std::string {
+    try {
+      an::TrainJob job = an::make_train_job(config);
+      job.options.Validate();
+      if (!(job.dataset.rate_hz > 0)) return "the grid rate must be > 0 Hz";
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return {};
+  };
+  if (!data->get("rate")) r.fail(data, "[data]", "missing key 'rate' (the grid rate in Hz)");
+  // Each [data] and [train] value alone (beside a valid rate), to name its line.
+  for (const toml::table* table :
+       std::initializer_list<const toml::table*>{data, root.get_as<toml::table>("train")}) {
+    if (!table) continue;
+    for (auto&& [key, value] : *table) {
+      const std::string k(key.str());
+      if (!spec.fixed.contains(k)) continue;  // missions, import
+      an::TrainOptionValues alone = {{"rate", "1"}};
+      alone[k] = spec.fixed.at(k);
+      if (const std::string why = refused(alone); !why.empty())
+        r.fail(&value, (table == data ? "[data] " : "[train] ") + k, why);
+    }
+  }
+  if (const std::string why = refused(spec.fixed); !why.empty()) {
+    const toml::node* at = root.get("train") ? root.get("train") : root.get("data");
+    if (const auto* rate = data->get("rate"); rate && why.find("rate") != std::string::npos)
+      at = rate;
+    r.fail(at, "[data] and [train]", why);
+  }
+  if (const auto* g = root.get_as<toml::table>("grid")) {
+    for (const auto& axis : spec.grid) {
+      const auto* values = g->get(axis.option)->as_array();
+      for (std::size_t i = 0; i < axis.values.size(); ++i) {
+        an::TrainOptionValues config = spec.fixed;
+        config[axis.option] = axis.values[i];
+        if (const std::string why = refused(config); !why.empty())
+          r.fail(values->get(i), "[grid] " + axis.option, why);
+      }
+    }
+  }
+  // Options that exclude each other (layers with hidden, ...) fail now, not trial by trial.
+  for (const auto& config : spec.configurations()) {
+    try {
+      an::resolve_train_options(config);
+    } catch (const Error& e) {
+      throw Error(name + ": " + e.what());
+    }
   }
   return spec;
 }

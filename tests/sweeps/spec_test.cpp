@@ -55,6 +55,27 @@ TEST_CASE("spec errors name the file, the line and the key", "[sweeps][spec]") {
   CHECK_NOTHROW(parse(kHead + "[grid]\nlr = [" + lrs + "]\n[cv]\nfolds = 100\n"));
 }
 
+TEST_CASE("values train would refuse fail when the spec is read, naming their line",
+          "[sweeps][spec]") {
+  // Before, each failed only after the missions were synchronized, without file or line, or
+  // said that a key given was missing.
+  const std::string data = "[data]\nmissions = [\"a\", \"b\"]\n";
+  CHECK_THROWS_WITH(parse("name = \"\"\n" + data + "rate = 20\n"),
+                    Catch::Contains("s.toml: line 1: name: must not be empty"));
+  CHECK_THROWS_WITH(
+      parse("name = \"s\"\n" + data + "rate = 0\n"),
+      Catch::Contains("s.toml: line 4: [data] rate:") && Catch::Contains("must be > 0 Hz"));
+  CHECK_THROWS_WITH(parse("name = \"s\"\n" + data),
+                    Catch::Contains("s.toml: line 2: [data]: missing key 'rate'"));
+  CHECK_THROWS_WITH(
+      parse(kHead + "[train]\nepochs = 0\n"),
+      Catch::Contains("s.toml: line 6: [train] epochs:") && Catch::Contains("epochs must be >= 1"));
+  CHECK_THROWS_WITH(parse(kHead + "[grid]\nhidden = [\"4\"]\nP = [1,\n -1]\n"),
+                    Catch::Contains("s.toml: line 8: [grid] P: --P and --Q must be from 0 to 100"));
+  CHECK_THROWS_WITH(parse(kHead + "[grid]\nlr = [-0.01]\n"),
+                    Catch::Contains("s.toml: line 6: [grid] lr:"));
+}
+
 TEST_CASE("paths in a spec are relative to the spec file", "[sweeps][spec]") {
   const auto spec = parse(kHead +
                           "[[data.import]]\nmission = \"a\"\nmapping = \"m/x.toml\"\n"
