@@ -1,6 +1,8 @@
 // plot: the quick look at one mission (reports/quick_look.hpp), to PNG, SVG or PDF.
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <variant>
 
 #include "anemone/logger/dataset.hpp"
 #include "anemone/logger/export.hpp"
@@ -29,6 +31,20 @@ void run_plot(const Context& ctx, const PlotArgs& a) {
   logger::MissionStore store(db);
   const auto mission = store.get_mission(a.mission);
   auto write = [&](const reports::Figure& figure) {
+    // An empty panel drawn without a word looked like a plot of nothing happening.
+    for (const auto& panel : figure.panels) {
+      const auto* plot = std::get_if<reports::XYPlot>(&panel);
+      if (!plot) continue;
+      std::size_t points = 0;
+      for (const auto& series : plot->series) {
+        for (std::size_t i = 0; i < series.y.size(); ++i)
+          points += std::isfinite(series.y[i]) && std::isfinite(series.x[i]) ? 1 : 0;
+      }
+      if (points < 2) {
+        ctx.log("plot: warning: panel '" + plot->title + "' has " + std::to_string(points) +
+                " finite sample(s): nothing to draw a line through");
+      }
+    }
     const std::string bytes = ext == ".png"   ? reports::render_png(figure)
                               : ext == ".svg" ? reports::render_svg(figure)
                                               : reports::render_pdf(figure);

@@ -496,6 +496,17 @@ TEST_CASE("plot draws a mission's synchronized channels to PNG, SVG and PDF", "[
       {"--db", f.db, "plot", "--mission", "transit", "--channels", "speed", "--out", png});
   CHECK(bad.exit_code == 1);
   CHECK(bad.err.find("no channel 'speed'") != std::string::npos);
+  // A one-sample mission: its empty panels are said to be empty (drawn silently before).
+  const std::string tiny = (f.dir / "tiny.db").string();
+  REQUIRE(run_anemone({"--db", tiny, "-q", "simulate", "--plan", "transit", "--mission", "t",
+                       "--duration", "0.02"})
+              .exit_code == 0);
+  auto one = run_anemone(
+      {"--db", tiny, "plot", "--mission", "t", "--raw", "--out", (f.dir / "tiny.png").string()});
+  CHECK(one.exit_code == 0);
+  CHECK(one.err.find("plot: warning: panel 'state.depth' has 1 finite sample(s)") !=
+        std::string::npos);
+  CHECK(bad.err.find("warning") == std::string::npos);
 }
 
 TEST_CASE("train --seeds writes one ensemble file that eval, predict and model show read",
