@@ -542,7 +542,7 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
     return higher_better ? mx > my : mx < my;
   });
 
-  if (!a.csv.empty())
+  if (!a.csv.empty()) {
     logger::write_output(a.csv, [&](std::ostream& out) -> std::int64_t {
       out << "key,state,fold,seed,configuration,parameters,epochs_run,seconds,horizon,output,rmse,"
              "nrmse,fit_pct,max_abs\n";
@@ -570,6 +570,7 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
       }
       return static_cast<std::int64_t>(list.size());
     });
+  }
   if (a.json) {
     nlohmann::json ranking = nlohmann::json::array();
     for (const Row* r : ranked) {

@@ -306,7 +306,7 @@ std::vector<std::string> Database::integrity_problems() {
     std::string row = stmt.column_text(0);
     if (row == "ok") continue;
     std::size_t start = 0;
-    auto add = [&](std::string line) {  // "*** in database main ***" heads the list
+    auto add = [&](const std::string& line) {  // "*** in database main ***" heads the list
       if (!line.empty() && !line.starts_with("*** in database")) problems.push_back(line);
     };
     for (std::size_t end; (end = row.find('\n', start)) != std::string::npos; start = end + 1)
