@@ -472,6 +472,13 @@ TEST_CASE("two runs of one sweep both return when every trial has ended; a cance
     if (st.exit_code == 0 && nlohmann::json::parse(st.out)["done"].get<int>() >= 1) break;
     std::this_thread::sleep_for(50ms);
   }
+  // Deleting it under the running process is refused (the runner died on "no sweep" before).
+  // (One worker claims the next trial within milliseconds of the last: three are left.)
+  const std::string id = nlohmann::json::parse(
+      run_anemone({"--db", db2, "sweep", "status", "--json"}).out)["sweep_id"];
+  auto under = run_anemone({"--db", db2, "sweep", "delete", id, "--yes"});
+  CHECK(under.exit_code == 1);
+  CHECK_THAT(under.err, Catch::Contains("running in another process"));
   REQUIRE(run_anemone({"--db", db2, "sweep", "cancel"}).exit_code == 0);
   CHECK(exit_code_of(run) == 1);
   CHECK_THAT(anemone::test::read_file(dir / "c.log"),
