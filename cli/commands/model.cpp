@@ -263,10 +263,7 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
 
 void run_train(const Context& ctx, const TrainArgs& a) {
   if (a.out.empty()) throw Error("give --out MODEL");
-  if (std::filesystem::is_directory(a.out)) {
-    throw Error("--out " + a.out + " is a directory: give the model's file name");
-  }
-  // Refused now, not after the training (a database, a journal).
+  // Refused now, not after the training (a folder, a database, a journal).
   schema::check_output_file(a.out);
   schema::check_output_file(checkpoint_path(a.out));
   if (!a.seeds.empty()) return run_train_seeds(ctx, a);
@@ -1033,10 +1030,6 @@ void register_model_commands(CLI::App& app, Context& ctx) {
   exp->callback([] {
     an::ModelFile m = an::load_model_file(export_path);
     const std::string text = model_json(m, true).dump(2) + "\n";
-    if (export_out == "-") {
-      std::cout << text << std::flush;
-      return;
-    }
     std::error_code ec;
     if (std::filesystem::equivalent(export_out, export_path, ec)) {
       // Writing over the model it reads destroyed it (found by a hostile-input probe).

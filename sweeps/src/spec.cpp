@@ -418,12 +418,9 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
         r.fail(&value, (table == data ? "[data] " : "[train] ") + k, why);
     }
   }
-  if (const std::string why = refused(spec.fixed); !why.empty()) {
-    const toml::node* at = root.get("train") ? root.get("train") : root.get("data");
-    if (const auto* rate = data->get("rate"); rate && why.find("rate") != std::string::npos)
-      at = rate;
-    r.fail(at, "[data] and [train]", why);
-  }
+  // Together (each value alone passed above: a conflict between them).
+  if (const std::string why = refused(spec.fixed); !why.empty())
+    r.fail(root.get("train") ? root.get("train") : data, "[data] and [train]", why);
   if (const auto* g = root.get_as<toml::table>("grid")) {
     for (const auto& axis : spec.grid) {
       const auto* values = g->get(axis.option)->as_array();
