@@ -390,7 +390,8 @@ void run_retrain(const Context& ctx, const RetrainArgs& a) {
                   std::to_string(c.pending + c.running) +
                   " trial(s) left): finish it with sweep run, then retrain its best");
     }
-    spec = sw::retrain_spec(parent, store.trials(parent.id), a.missions, a.top);
+    spec = sw::retrain_spec(parent, store.trials(parent.id), a.missions, a.top,
+                            sw::current_mission_names(db, parent));
     ctx.log("retraining configuration(s) " +
             fmt::format("{}", fmt::join(spec.retrain_configurations, ", ")) + " of sweep " +
             parent.id + " (the best " + std::to_string(spec.retrain_configurations.size()) +

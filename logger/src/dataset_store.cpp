@@ -294,6 +294,16 @@ std::vector<Dataset> list_datasets(MissionStore& store, const MissionInfo& missi
   return out;
 }
 
+std::optional<std::string> mission_holding_dataset(MissionStore& store, const std::string& hash,
+                                                   std::string_view preferred) {
+  auto s = store.database().prepare(
+      "SELECT m.name FROM datasets d JOIN missions m ON m.id = d.mission_id WHERE d.hash = ? "
+      "ORDER BY m.name = ? DESC, m.id LIMIT 1");
+  s.bind(1, hash).bind(2, preferred);
+  if (!s.step()) return std::nullopt;
+  return s.column_text(0);
+}
+
 void delete_dataset(MissionStore& store, const MissionInfo& mission, const std::string& hash) {
   if (hash.empty()) throw Error("name the dataset to delete by its hash");
   schema::Transaction tx(store.database());

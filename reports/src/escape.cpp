@@ -136,6 +136,7 @@ std::string escape_markdown(std::string_view text) {
       case '>':
       case '|':
       case '#':
+      case '&':  // else a name holding "&amp;" shows as "&" (an entity reference)
         out += '\\';
         out += c;
         break;

@@ -91,8 +91,11 @@ LoadedSweepReport load_sweep_report(schema::Database& db, const SweepReportReque
   in.provenance = request.provenance;
   in.provenance.sweep_id = sweep.id;
   in.provenance.spec_text = sweep.spec_text;
+  const auto names_now = sweeps::current_mission_names(db, sweep);
   for (const auto& [mission, hash] : sweep.datasets.items()) {
-    in.provenance.dataset_hashes.push_back({mission, hash.get<std::string>()});
+    const std::string& now = names_now.at(mission);
+    in.provenance.dataset_hashes.push_back(
+        {now == mission ? mission : mission + " (now " + now + ")", hash.get<std::string>()});
   }
   std::map<int, bool> fold_has_baselines;
   bool channels_known = false;

@@ -6,6 +6,7 @@
 
 #include "anemone/analysis/model_file.hpp"
 #include "anemone/analysis/pipeline.hpp"
+#include "anemone/logger/dataset.hpp"
 #include "anemone/logger/store.hpp"
 #include "anemone/sweeps/folds.hpp"
 #include "anemone/sweeps/trial.hpp"
@@ -19,14 +20,18 @@ namespace an = anemone::analysis;
 // models (every trial of a sweep reads the same dataset per mission).
 class SweepData {
  public:
-  SweepData(schema::Database& db, const SweepRecord& sweep) : missions_(db), sweep_(sweep) {}
+  SweepData(schema::Database& db, const SweepRecord& sweep)
+      : missions_(db), sweep_(sweep), names_(current_mission_names(db, sweep)) {}
 
+  // `name` as the sweep knows it; the data is read under the mission's current name.
   const an::SequenceSet& mission(const std::string& name, const an::DatasetSettings& settings) {
     auto it = data_.find(name);
     if (it == data_.end()) {
+      const auto now = names_.find(name);
       it = data_
-               .emplace(name, an::load_sequences(missions_, {name}, settings,
-                                                 sweep_.datasets.value(name, std::string())))
+               .emplace(name,
+                        an::load_sequences(missions_, {now == names_.end() ? name : now->second},
+                                           settings, sweep_.datasets.value(name, std::string())))
                .first;
     }
     return it->second;
@@ -42,6 +47,7 @@ class SweepData {
  private:
   logger::MissionStore missions_;
   const SweepRecord& sweep_;
+  std::map<std::string, std::string> names_;
   std::map<std::string, an::SequenceSet> data_;
 };
 
@@ -137,6 +143,19 @@ std::vector<EnsembleScore> seed_ensemble_scores(schema::Database& db, TrialStore
     scores.push_back(std::move(s));
   }
   return scores;
+}
+
+std::map<std::string, std::string> current_mission_names(schema::Database& db,
+                                                         const SweepRecord& sweep) {
+  logger::MissionStore store(db);
+  std::map<std::string, std::string> names;
+  for (const auto& [name, hash] : sweep.datasets.items()) {
+    const auto holder = hash.is_string()
+                            ? logger::mission_holding_dataset(store, hash.get<std::string>(), name)
+                            : std::nullopt;
+    names[name] = holder.value_or(name);
+  }
+  return names;
 }
 
 an::SequenceSet fold_test_data(schema::Database& db, const SweepRecord& sweep, const Fold& fold,

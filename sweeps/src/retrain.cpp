@@ -39,7 +39,8 @@ std::vector<int> grid_numbers(const SweepSpec& spec) {
 }  // namespace
 
 SweepSpec retrain_spec(const SweepRecord& parent, const std::vector<TrialRecord>& parent_trials,
-                       const std::vector<std::string>& missions, int top) {
+                       const std::vector<std::string>& missions, int top,
+                       const std::map<std::string, std::string>& current_names) {
   if (top < 1) throw Error("--top must be at least 1");
   if (missions.empty()) throw Error("give the new mission(s) with --mission");
   const SweepSpec p = stored_spec(parent);
@@ -75,13 +76,17 @@ SweepSpec retrain_spec(const SweepRecord& parent, const std::vector<TrialRecord>
 
   // The missions of the new sweep.
   std::vector<std::string> data_missions = missions;
+  std::vector<std::string> test_missions;
   if (p.scheme == CvScheme::TrainTest) {
-    for (const auto& m : p.test_missions) {
+    for (const auto& then : p.test_missions) {
+      const auto it = current_names.find(then);
+      const std::string& m = it == current_names.end() ? then : it->second;
       if (std::find(missions.begin(), missions.end(), m) != missions.end()) {
         throw Error("mission '" + m + "' is a test mission of sweep " + parent.id +
                     ": retrain on new missions, the test missions stay held out");
       }
       data_missions.push_back(m);
+      test_missions.push_back(m);
     }
   }
   if (p.scheme == CvScheme::LeaveOneMissionOut && missions.size() < 2) {
@@ -115,7 +120,7 @@ SweepSpec retrain_spec(const SweepRecord& parent, const std::vector<TrialRecord>
   t += "]\n";
   if (p.per_mission) t += "per_mission = true\n";
   if (p.scheme == CvScheme::TrainTest) {
-    t += "train = " + string_array(missions) + "\ntest = " + string_array(p.test_missions) + "\n";
+    t += "train = " + string_array(missions) + "\ntest = " + string_array(test_missions) + "\n";
   }
   t += "\n[eval]\nhorizons = " + string_array(p.horizons) + "\n";
   if (p.warmup_s) t += "warmup = " + format_double(*p.warmup_s) + "\n";

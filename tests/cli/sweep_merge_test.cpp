@@ -242,3 +242,44 @@ TEST_CASE(
   CHECK(missing.exit_code == 1);
   CHECK(missing.err.find("no sweep 'nonexistent'") != std::string::npos);
 }
+
+TEST_CASE("a mission renamed after its sweep still reaches the sweep's report and retrain",
+          "[cli][sweep][retrain]") {
+  anemone::test::TempDir dir;
+  anemone::test::write_file(dir / "p.toml", spec_text(""));
+  const auto db = dir / "a.db";
+  const auto parent =
+      run_json({"--db", db.string(), "sweep", "run", (dir / "p.toml").string(), "--json"});
+  const std::string parent_id = parent["sweep_id"];
+  const std::string renamed = "approach 2026-12-20 (pool)";
+  REQUIRE(run_anemone({"--db", db.string(), "missions", "rename", "approach", renamed}).exit_code ==
+          0);
+  // Another mission now has the old name: the sweep's dataset, not the name, finds the data.
+  REQUIRE(run_anemone({"--db", db.string(), "-q", "simulate", "--plan", "transit", "--seed", "7",
+                       "--mission", "approach"})
+              .exit_code == 0);
+  const auto report_dir = dir / "report";
+  auto rep = run_anemone(
+      {"--db", db.string(), "report", parent_id, "--out", report_dir.string(), "--format", "md"});
+  INFO(rep.err);
+  REQUIRE(rep.exit_code == 0);
+  const std::string md = anemone::test::read_file(report_dir / "report.md");
+  CHECK(md.find("approach (now " + renamed + ")") != std::string::npos);
+
+  REQUIRE(run_anemone({"--db", db.string(), "-q", "simulate", "--plan", "transit", "--seed", "5",
+                       "--mission", "field"})
+              .exit_code == 0);
+  const auto r = run_json(
+      {"--db", db.string(), "retrain", parent_id, "--mission", "field", "--top", "1", "--json"});
+  CHECK(r["done"] == 1);
+  // The retrain holds the parent's test mission out under its name now.
+  const std::string child_id = r["sweep_id"];
+  auto q = run_program(
+      {"sqlite3", db.string(), "SELECT datasets FROM sweeps WHERE id = '" + child_id + "'"});
+  REQUIRE(q.exit_code == 0);
+  const auto datasets = nlohmann::json::parse(q.out);
+  INFO(datasets.dump());
+  CHECK(datasets.contains(renamed));
+  CHECK(datasets.contains("field"));
+  CHECK(!datasets.contains("approach"));
+}

@@ -129,6 +129,8 @@ TEST_CASE("the Markdown report has pipe tables and PNG figures beside it",
   CHECK(md.find("P=1 Q=0 tau\\_x") != std::string::npos);
   CHECK(md.find("**80.50 \u00b1 1.25**") != std::string::npos);
   CHECK(md.find("\\<script\\>") != std::string::npos);
+  // "&" is escaped: a name holding "&amp;" is not read as an entity reference.
+  CHECK(md.find("## Results \\& more") != std::string::npos);
   CHECK(md.find("![Depth of \\<script\\> over time](figures/depth-trace.png)") !=
         std::string::npos);
   const QImage png = test::decode_png(test::read_file(dir / "figures/depth-trace.png"));

@@ -173,6 +173,12 @@ std::vector<Dataset> list_datasets(MissionStore& store, const MissionInfo& missi
 // "derivative_method"}.
 std::string sync_report_json(const SyncReport& report);
 
+// The name of a mission that holds the dataset with this full hash: `preferred` when it does,
+// else the first such mission by id (the mission a sweep used, renamed since); none when no
+// mission holds it (deleted, or never stored).
+std::optional<std::string> mission_holding_dataset(MissionStore& store, const std::string& hash,
+                                                   std::string_view preferred);
+
 // Deletes a stored dataset by hash (a unique prefix is enough). Throws Error when none matches.
 void delete_dataset(MissionStore& store, const MissionInfo& mission, const std::string& hash);
 

@@ -83,4 +83,11 @@ std::vector<TransferRow> transfer_table(schema::Database& db, TrialStore& store,
                                         const SweepRecord& sweep, const SweepSpec& spec,
                                         const std::vector<TrialRecord>& trials);
 
+// For each mission the sweep used (by the name it had then), the mission's name now: the one
+// that holds the sweep's dataset of it (`missions rename` keeps a mission's datasets), the name
+// itself when it still holds it or no mission does (the dataset deleted: loading it by name
+// synchronizes it again).
+std::map<std::string, std::string> current_mission_names(schema::Database& db,
+                                                         const SweepRecord& sweep);
+
 }  // namespace anemone::sweeps

@@ -11,6 +11,7 @@
 // missions: blocked_kfold and leave_one_mission_out run over the new missions; train_test trains
 // on the new missions and still tests on the parent's test missions.
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -20,10 +21,13 @@
 
 namespace anemone::sweeps {
 
-// The spec of the retrain sweep (its text in `text`, parsed back). Error: the parent has no done
-// trial, `top` < 1, no mission, or the scheme cannot run on the missions given.
+// The spec of the retrain sweep (its text in `text`, parsed back). The parent's held-out test
+// missions keep their place under their names now (`current_names`, from current_mission_names;
+// a name not in it is its own). Error: the parent has no done trial, `top` < 1, no mission, or
+// the scheme cannot run on the missions given.
 SweepSpec retrain_spec(const SweepRecord& parent, const std::vector<TrialRecord>& parent_trials,
-                       const std::vector<std::string>& missions, int top);
+                       const std::vector<std::string>& missions, int top,
+                       const std::map<std::string, std::string>& current_names = {});
 
 // For each configuration and seed of a retrain `spec`, the parent's done trial to start from: the
 // one of the same configuration and seed with the best rank_by value over its folds (ties: the
