@@ -82,6 +82,8 @@ void TrainOptions::Validate() const {
   if (min_steps < 0) fail("min_steps must be >= 0 (0: epochs alone)");
   if (patience_steps < 0) fail("patience_steps must be >= 0 (0: patience alone)");
   if (max_steps < 0) fail("max_steps must be >= 0 (0: no cap)");
+  if (!(weight_decay >= 0.0) || !std::isfinite(weight_decay) || !(lr * weight_decay < 1.0))
+    fail("weight_decay must be a finite number >= 0 with lr * weight_decay below 1 (0: off)");
   if (restarts < 1 || restarts > 1000) fail("restarts must be in [1, 1000]");
   if (val_blocks < 1 || val_blocks > 1000) fail("val_blocks must be in [1, 1000]");
   if (val_folds < 0 || val_folds == 1 || val_folds > 100)
@@ -93,6 +95,13 @@ void TrainOptions::Validate() const {
   if (lbfgs.memory < 1) fail("lbfgs memory must be >= 1");
   if (!(adam.beta1 >= 0.0 && adam.beta1 < 1.0 && adam.beta2 >= 0.0 && adam.beta2 < 1.0))
     fail("Adam betas must be in [0, 1)");
+}
+
+void decay_layer_weights(const DynamicNetwork& network, VectorRef x, double factor) {
+  for (int l = 0; l < static_cast<int>(network.spec().layers.size()); ++l) {
+    const auto& o = network.offsets(l);
+    x.segment(o.W, o.c - o.W) *= factor;
+  }
 }
 
 std::uint64_t restart_seed(std::uint64_t seed, int k) {
@@ -515,6 +524,8 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
           if (norm > options.clip_norm) gradient *= options.clip_norm / norm;
         }
         adam.step(x, gradient);
+        if (options.weight_decay > 0.0)
+          decay_layer_weights(network, x, 1.0 - options.lr * options.weight_decay);
         network.set_parameters(x);
         weighted += mse * static_cast<double>(counted);
         total += counted;

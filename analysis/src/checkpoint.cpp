@@ -300,6 +300,7 @@ void transfer(Ar& ar, Checkpoint& c, int version = kCheckpointFormatVersion) {
     flag(ar, "linear_poles", o.linear_poles);
   }
   if (version >= 7) ints(ar, "random_outputs", o.random_outputs);
+  if (version >= 8) scalar(ar, "weight_decay", o.weight_decay);
   scalar(ar, "adam_lr", o.adam.lr);
   scalar(ar, "adam_beta1", o.adam.beta1);
   scalar(ar, "adam_beta2", o.adam.beta2);

@@ -312,6 +312,10 @@ const std::vector<OptionDef>& option_defs() {
             Kind::Int),
         def("clip", "NORM", format_double(t.clip_norm), "Gradient norm clip (0: off)",
             Kind::Number),
+        def("weight-decay", "NUMBER", format_double(t.weight_decay),
+            "Adam: after each step the layers' input weights shrink by the factor 1 - lr * "
+            "NUMBER (decoupled weight decay; not the linear bypass; 0: off; docs/engine.md)",
+            Kind::Number),
         def("recipe", "KIND", "auto",
             "linear: the options' own defaults (the linear start); poles: the linear start "
             "with the layers' poles seeded from the linear model (--layer-poles linear); deep: "
@@ -676,6 +680,7 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   o.cv_folds = v.at("cv-folds") == "auto" ? TrainOptions::kCvAuto : integer("cv-folds");
   o.max_steps = integer("max-steps");
   o.clip_norm = num("clip");
+  o.weight_decay = num("weight-decay");
   o.seed = static_cast<std::uint64_t>(*parse_int(v.at("seed")));
   o.init_kind = parse_init_kind(v.at("init"));
   o.linear_epochs = integer("linear-epochs");

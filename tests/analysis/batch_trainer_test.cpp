@@ -507,6 +507,58 @@ TEST_CASE("a run with restarts stopped and resumed equals an uninterrupted one",
   CHECK(rs.start_losses == ref.start_losses);
 }
 
+TEST_CASE("weight decay shrinks the layers' input weights after each Adam step and nothing else",
+          "[analysis][batch]") {
+  // decay_layer_weights: every layer's W block scaled, every other parameter (biases, numerators,
+  // poles, slopes, the bypass) untouched.
+  NetworkSpec spec = make_network_spec([] {
+    ArchitectureOptions arch;
+    arch.inputs = 2;
+    arch.outputs = 2;
+    arch.hidden = {4, 3};
+    return arch;
+  }());
+  spec.bypass = {LayerSpec{4, 2, 2, Activation::Identity, true, false},
+                 LayerSpec{2, 0, 0, Activation::Identity, false, false}};
+  DynamicNetwork net(spec);
+  Random random(9);
+  Vector x(net.parameter_count());
+  for (Index i = 0; i < x.size(); ++i) x(i) = random.uniform(-1.0, 1.0);
+  Vector decayed = x;
+  decay_layer_weights(net, decayed, 0.75);
+  Vector expected = x;
+  Index scaled = 0;
+  for (int l = 0; l < static_cast<int>(spec.layers.size()); ++l) {
+    const auto& o = net.offsets(l);
+    expected.segment(o.W, o.c - o.W) *= 0.75;
+    scaled += o.c - o.W;
+  }
+  CHECK(scaled == 2 * 4 + 4 * 3 + 3 * 2);
+  CHECK(decayed == expected);
+
+  // In the trainer: one Adam step per epoch (every window in one batch), so after one epoch the
+  // decayed run's parameters are the plain run's with the factor 1 - lr * weight_decay applied
+  // to the W blocks, exactly.
+  const auto data = anemone::test::simulated_system(random, 2, 400);
+  TrainOptions o = quick_options();
+  o.epochs = 1;
+  o.batch_windows = 0;
+  o.val_fraction = 0.0;
+  Vector after[2];
+  for (int decay = 0; decay < 2; ++decay) {
+    DynamicNetwork trained = small_network();
+    o.weight_decay = decay ? 20.0 : 0.0;
+    TrainerState state;
+    train_batch(trained, data, o, state);
+    after[decay] = state.parameters;
+  }
+  const DynamicNetwork shape = small_network();
+  Vector plain_decayed = after[0];
+  decay_layer_weights(shape, plain_decayed, 1.0 - o.lr * 20.0);
+  CHECK(after[1] == plain_decayed);
+  CHECK(after[1] != after[0]);
+}
+
 TEST_CASE("invalid training options are refused with the option's name", "[analysis][batch]") {
   TrainOptions o;
   o.warmup = o.window;
@@ -517,6 +569,11 @@ TEST_CASE("invalid training options are refused with the option's name", "[analy
   o = TrainOptions{};
   o.val_fraction = 1.0;
   CHECK_THROWS_WITH(o.Validate(), Catch::Contains("val_fraction"));
+  o = TrainOptions{};
+  o.weight_decay = -0.1;
+  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("weight_decay"));
+  o.weight_decay = 1.0 / o.lr;  // a factor of 0: every weight gone after one step
+  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("weight_decay"));
   CHECK_THROWS_AS(parse_optimizer("sgd"), anemone::Error);
   DynamicNetwork net = small_network();
   std::vector<Sequence> wrong(1);

@@ -73,6 +73,7 @@ Checkpoint full_checkpoint() {
   c.train_options.restarts = 2;
   c.train_options.cv_folds = 3;
   c.train_options.random_outputs = {0, 2};
+  c.train_options.weight_decay = 0.3;
   random.normal();
   c.state.random_state = random.state();
   c.state.adam.m = Vector::Constant(c.parameters.size(), 0.5);
@@ -113,6 +114,7 @@ void check_equal(const Checkpoint& a, const Checkpoint& b) {
   CHECK(a.train_options.restarts == b.train_options.restarts);
   CHECK(a.train_options.cv_folds == b.train_options.cv_folds);
   CHECK(a.train_options.random_outputs == b.train_options.random_outputs);
+  CHECK(same_bits(a.train_options.weight_decay, b.train_options.weight_decay));
   CHECK(a.state.epoch == b.state.epoch);
   CHECK(a.state.best_start == b.state.best_start);
   REQUIRE(a.state.start_losses.size() == b.state.start_losses.size());

@@ -94,11 +94,16 @@ struct TrainOptions {
   // validation loss over all of them are kept. 1: the configured start alone.
   int restarts = 1;
   OptimizerKind optimizer = OptimizerKind::Adam;
-  double lr = 0.005;          // Adam step size (L-BFGS: unused, see LbfgsOptions)
-  Index window = 1000;        // samples per training window
-  Index warmup = 50;          // samples per window excluded from the loss
-  Index batch_windows = 8;    // windows per Adam step (0: all); L-BFGS: all
-  double clip_norm = 10.0;    // gradient norm clip for Adam (0: off)
+  double lr = 0.005;        // Adam step size (L-BFGS: unused, see LbfgsOptions)
+  Index window = 1000;      // samples per training window
+  Index warmup = 50;        // samples per window excluded from the loss
+  Index batch_windows = 8;  // windows per Adam step (0: all); L-BFGS: all
+  double clip_norm = 10.0;  // gradient norm clip for Adam (0: off)
+  // Decoupled weight decay (AdamW): after each Adam step the input weights W of every layer
+  // (not the linear bypass, the biases, the numerators, the poles or the slopes) are multiplied
+  // by 1 - lr * weight_decay, pulling the layers' couplings toward zero (docs/engine.md, "Weight
+  // decay"; measured, not in any recipe). L-BFGS steps ignore it. 0: off.
+  double weight_decay = 0.0;
   double val_fraction = 0.2;  // tail of the data for validation (0: none)
   // The validation samples as val_blocks equal blocks spread over the data (counted over the
   // sequences in order), the last one at the end; 1: the tail alone. The training parts are
@@ -233,6 +238,11 @@ using EpochCallback = std::function<bool(const EpochReport&, const TrainerState&
 TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& data,
                          const TrainOptions& options, TrainerState& state,
                          const EpochCallback& on_epoch = {});
+
+// Multiplies the input weights W of every layer of `network` (not its linear bypass) within the
+// parameter vector `x` by `factor`, leaving every other parameter as it is: the weight decay
+// step of TrainOptions::weight_decay (factor 1 - lr * weight_decay).
+void decay_layer_weights(const DynamicNetwork& network, VectorRef x, double factor);
 
 // The seed of random start k >= 1 of a run seeded with `seed` (TrainOptions::restarts): a mix,
 // so that the starts of runs with neighbouring seeds (train --seeds 1-16) differ.

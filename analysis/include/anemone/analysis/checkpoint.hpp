@@ -37,7 +37,8 @@ namespace anemone::analysis {
 // (0, 0, 1, 1). Version 5 added TrainOptions::cv_folds; older files read with 0 (off). Version
 // 6 added TrainOptions::max_steps and linear_poles; older files read with 0 (no cap) and false.
 // Version 7 added TrainOptions::random_outputs; older files read with none (every output linear).
-constexpr int kCheckpointFormatVersion = 7;
+// Version 8 added TrainOptions::weight_decay; older files read with 0 (off).
+constexpr int kCheckpointFormatVersion = 8;
 constexpr int kOldestCheckpointFormatVersion = 1;
 
 enum class ArchiveFormat { Binary, Text, Xml };
