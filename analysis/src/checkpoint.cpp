@@ -1,8 +1,5 @@
 #include "anemone/analysis/checkpoint.hpp"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <boost/archive/binary_iarchive.hpp>
 #include <boost/archive/binary_oarchive.hpp>
 #include <boost/archive/text_iarchive.hpp>
@@ -413,18 +410,6 @@ Checkpoint decode(const std::string& payload, ArchiveFormat format, int version)
 
 constexpr std::string_view kMagic = "anemone-checkpoint";
 
-void write_all(int fd, const std::string& data, const std::filesystem::path& path) {
-  std::size_t done = 0;
-  while (done < data.size()) {
-    const ssize_t n = ::write(fd, data.data() + done, data.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throw Error("cannot write checkpoint " + path.string() + ": " + std::strerror(errno));
-    }
-    done += static_cast<std::size_t>(n);
-  }
-}
-
 }  // namespace
 
 std::string checkpoint_to_bytes(const Checkpoint& checkpoint, ArchiveFormat format) {
@@ -447,47 +432,7 @@ void save_checkpoint(const std::filesystem::path& path, const Checkpoint& checkp
   } catch (const Error& e) {
     throw Error(path.string() + ": " + e.what());
   }
-  write_file_atomically(path, bytes);
-}
-
-void write_file_atomically(const std::filesystem::path& path, const std::string& bytes) {
-  if (schema::check_output_file(path)) {  // a FIFO or a device: written in place
-    const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
-    if (fd < 0) throw Error("cannot write " + path.string() + ": " + std::strerror(errno));
-    try {
-      write_all(fd, bytes, path);
-    } catch (...) {
-      ::close(fd);
-      throw;
-    }
-    ::close(fd);
-    return;
-  }
-  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
-  const std::filesystem::path tmp =
-      dir / ("." + path.filename().string() + ".tmp." + std::to_string(::getpid()));
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw Error("cannot create " + tmp.string() + ": " + std::strerror(errno));
-  try {
-    write_all(fd, bytes, path);
-    if (::fsync(fd) != 0) throw Error("cannot fsync " + tmp.string() + ": " + std::strerror(errno));
-  } catch (...) {
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    throw;
-  }
-  ::close(fd);
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    throw Error("cannot rename " + tmp.string() + " to " + path.string() + ": " + why);
-  }
-  // Make the rename itself durable.
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    ::fsync(dfd);
-    ::close(dfd);
-  }
+  schema::replace_file(path, bytes);
 }
 
 Checkpoint load_checkpoint(const std::filesystem::path& path) {

@@ -15,6 +15,7 @@
 #include "anemone/analysis/experiment.hpp"
 #include "anemone/schema/error.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/schema/output_file.hpp"
 
 namespace anemone::analysis {
 
@@ -199,7 +200,7 @@ void save_models(const std::string& path, const std::vector<ModelFile>& models,
     const std::string member = model_file_bytes(m, format);
     bytes += std::to_string(member.size()) + "\n" + member;
   }
-  write_file_atomically(path, bytes);
+  schema::replace_file(path, bytes);
 }
 
 std::vector<ModelFile> load_models(const std::string& path) {

@@ -2,13 +2,8 @@
 // doubles, so a locale set by another library cannot turn decimal points into commas.
 #include "anemone/logger/export.hpp"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <cstdio>
-#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <numeric>
@@ -121,44 +116,12 @@ std::int64_t write_raw_csv(MissionStore& store, const MissionInfo& mission, std:
 std::int64_t write_output(const std::filesystem::path& path,
                           const std::function<std::int64_t(std::ostream&)>& write) {
   if (path == "-") {
-    std::int64_t n = write(std::cout);
+    const std::int64_t n = write(std::cout);
     std::cout.flush();
     return n;
   }
-  if (schema::check_output_file(path)) {  // a FIFO or a device: written in place
-    std::ofstream file(path, std::ios::binary);
-    if (!file) throw Error("cannot write " + path.string() + ": " + std::strerror(errno));
-    const std::int64_t n = write(file);
-    file.flush();
-    if (!file) throw Error("cannot write " + path.string());
-    return n;
-  }
-  const std::filesystem::path tmp =
-      path.parent_path() / ("." + path.filename().string() + ".tmp-" + std::to_string(::getpid()));
   std::int64_t n = 0;
-  try {
-    {
-      std::ofstream file(tmp, std::ios::binary | std::ios::trunc);
-      if (!file) throw Error("cannot write " + path.string() + ": " + std::strerror(errno));
-      n = write(file);
-      file.flush();
-      if (!file) throw Error("cannot write " + path.string() + " (disk full?)");
-    }
-    int fd = ::open(tmp.c_str(), O_RDONLY);
-    if (fd < 0 || ::fsync(fd) != 0) {
-      if (fd >= 0) ::close(fd);
-      throw Error("cannot flush " + tmp.string() + " to disk");
-    }
-    ::close(fd);
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec)
-      throw Error("cannot rename " + tmp.string() + " to " + path.string() + ": " + ec.message());
-  } catch (...) {
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-    throw;
-  }
+  schema::replace_file(path, [&](std::ostream& out) { n = write(out); });
   return n;
 }
 

@@ -1,7 +1,13 @@
 #include "anemone/schema/output_file.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <array>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
+#include <ostream>
 #include <string>
 #include <string_view>
 
@@ -39,6 +45,70 @@ bool check_output_file(const std::filesystem::path& path) {
                 "`anemone backup --out` copies a database)");
   }
   return std::filesystem::exists(status) && !std::filesystem::is_regular_file(status);
+}
+
+namespace {
+
+// "cannot write PATH: REASON", the reason errno's when the stream set one.
+Error write_error(const std::filesystem::path& path, int error) {
+  return Error("cannot write " + path.string() + ": " +
+               (error != 0 ? std::strerror(error) : "write failed (disk full?)"));
+}
+
+void write_stream(const std::filesystem::path& path, std::ios::openmode mode,
+                  const std::filesystem::path& named,
+                  const std::function<void(std::ostream&)>& write) {
+  errno = 0;
+  std::ofstream file(path, std::ios::binary | mode);
+  if (!file) throw write_error(named, errno);
+  write(file);
+  errno = 0;
+  file.flush();
+  if (!file) throw write_error(named, errno);
+  file.close();
+  if (!file) throw write_error(named, errno);
+}
+
+}  // namespace
+
+void replace_file(const std::filesystem::path& path,
+                  const std::function<void(std::ostream&)>& write) {
+  if (check_output_file(path)) {  // a FIFO or a device: written in place
+    write_stream(path, std::ios::out, path, write);
+    return;
+  }
+  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : ".";
+  const std::filesystem::path tmp =
+      dir / ("." + path.filename().string() + ".tmp." + std::to_string(::getpid()));
+  try {
+    write_stream(tmp, std::ios::out | std::ios::trunc, path, write);
+    const int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0 || ::fsync(fd) != 0) {
+      const int error = errno;
+      if (fd >= 0) ::close(fd);
+      throw Error("cannot flush " + tmp.string() + " to disk: " + std::strerror(error));
+    }
+    ::close(fd);
+    if (::rename(tmp.c_str(), path.c_str()) != 0) {
+      throw Error("cannot rename " + tmp.string() + " to " + path.string() + ": " +
+                  std::strerror(errno));
+    }
+  } catch (...) {
+    ::unlink(tmp.c_str());
+    throw;
+  }
+  // Make the rename itself durable.
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+}
+
+void replace_file(const std::filesystem::path& path, std::string_view bytes) {
+  replace_file(path, [&](std::ostream& out) {
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  });
 }
 
 }  // namespace anemone::schema

@@ -172,7 +172,8 @@ TEST_CASE("saving leaves no temporary file and replaces an existing checkpoint",
   CHECK(files == 1);
   CHECK(load_checkpoint(dir / "m.bin").metadata == "{\"second\": true}");
   CHECK_THROWS_WITH(save_checkpoint(dir / "missing-dir" / "m.bin", c),
-                    Catch::Contains("cannot create"));
+                    Catch::Contains("cannot write") && Catch::Contains("missing-dir/m.bin") &&
+                        Catch::Contains("No such file"));
 }
 
 TEST_CASE("a truncated, corrupted, wrong-version or foreign file is refused with a clear error",

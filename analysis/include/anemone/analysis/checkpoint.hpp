@@ -69,10 +69,6 @@ struct Checkpoint {
 void save_checkpoint(const std::filesystem::path& path, const Checkpoint& checkpoint,
                      ArchiveFormat format = ArchiveFormat::Binary);
 
-// Writes `bytes` to `path` the way save_checkpoint() does: a temporary file in the same
-// directory, fsync, rename, fsync of the directory. Error naming the path otherwise.
-void write_file_atomically(const std::filesystem::path& path, const std::string& bytes);
-
 // Reads a checkpoint in any of the formats (the header says which). Error when the file is
 // missing, not a checkpoint, of another format version, truncated, corrupted, or inconsistent
 // (parameters that do not fit the architecture).

@@ -42,12 +42,9 @@ std::int64_t write_raw_csv(MissionStore& store, const MissionInfo& mission, std:
 // comma, a quote or a line break. The one CSV quoting rule of every CSV anemone writes.
 std::string csv_field(std::string_view text);
 
-// Replaces `path` atomically with what `write` writes: a temporary file in the same folder,
-// flushed and fsync'ed, then renamed over `path`; on any failure the temporary file is removed
-// and `path` is untouched. `path` "-" writes to standard output instead. What
-// schema::check_output_file() refuses (a folder, an SQLite database or its journal) is an Error
-// before anything is written; a FIFO or a device (/dev/null) is written in place. Returns what
-// `write` returned.
+// Replaces `path` atomically with what `write` writes (schema::replace_file: refused where
+// schema::check_output_file() refuses, a FIFO or a device written in place), or writes to
+// standard output when `path` is "-". Returns what `write` returned.
 std::int64_t write_output(const std::filesystem::path& path,
                           const std::function<std::int64_t(std::ostream&)>& write);
 
