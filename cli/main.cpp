@@ -1,6 +1,10 @@
 // anemone: mission data logger and offline analysis workbench for underwater vehicles.
 #include <malloc.h>
 
+#include <cerrno>
+#include <csignal>
+#include <cstdio>
+#include <cstring>
 #include <iostream>
 
 #include "anemone/schema/error.hpp"
@@ -17,6 +21,9 @@ int main(int argc, char** argv) {
   // not change: only where the memory comes from.
   mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  // A file size limit (ulimit -f) then fails the write with EFBIG, which every writer reports,
+  // instead of killing the process without a word.
+  std::signal(SIGXFSZ, SIG_IGN);
   using namespace anemone::cli;
   Context ctx;
   CLI::App app{
@@ -51,6 +58,15 @@ int main(int argc, char** argv) {
     return 1;
   } catch (const std::exception& e) {
     std::cerr << "anemone: error: " << anemone::describe(e) << '\n';
+    return 1;
+  }
+  // What went to standard output must have got there: a full disk, a closed descriptor or a
+  // broken pipe (SIGPIPE ignored) would otherwise end in exit 0 with the output cut short.
+  errno = 0;
+  std::cout.flush();
+  if (!std::cout || std::fflush(stdout) != 0 || std::ferror(stdout)) {
+    std::cerr << "anemone: error: cannot write standard output: "
+              << (errno != 0 ? std::strerror(errno) : "write failed") << '\n';
     return 1;
   }
   return 0;

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -19,9 +20,14 @@ std::string self_executable() { return std::filesystem::read_symlink("/proc/self
 ChildProcess::ChildProcess(const std::vector<std::string>& args, const std::string& stdout_path) {
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) throw Error("cannot create a pipe");
+  const pid_t parent = ::getpid();
   pid_ = ::fork();
   if (pid_ < 0) throw Error("cannot fork");
   if (pid_ == 0) {
+    // The child ends with its parent: killed (even by SIGKILL), the parent would otherwise leave
+    // it running, a recorder holding its mission 'recording'. SIGTERM lets it close cleanly.
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (::getppid() != parent) ::_exit(1);  // the parent died before prctl
     ::dup2(fds[1], 2);
     if (!stdout_path.empty()) {
       int out = ::open(stdout_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);

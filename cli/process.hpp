@@ -11,7 +11,8 @@ namespace anemone::cli {
 class ChildProcess {
  public:
   // Starts `args` (args[0] is the program path; no shell). stdout goes to `stdout_path` (or is
-  // inherited when empty); stderr is piped to this process.
+  // inherited when empty); stderr is piped to this process. The child gets SIGTERM when this
+  // process dies, however it dies (PR_SET_PDEATHSIG): no orphan outlives a killed parent.
   explicit ChildProcess(const std::vector<std::string>& args, const std::string& stdout_path = "");
   ChildProcess(const ChildProcess&) = delete;
   ChildProcess& operator=(const ChildProcess&) = delete;

@@ -3,6 +3,7 @@
 // reports::build_model_report; this file parses options and names the files.
 #include <algorithm>
 #include <cmath>
+#include <iostream>
 #include <thread>
 
 #include "anemone/analysis/pipeline.hpp"
@@ -67,6 +68,11 @@ void run_sweep_report(const Context& ctx, const ReportArgs& a,
   for (auto f : formats) names.push_back(reports::to_string(f));
   ctx.log("report: " + join(names, ", ") + " of sweep " + loaded.input.provenance.sweep_id + " (" +
           std::to_string(loaded.input.trials.size()) + " done trials) in " + a.out);
+  if (loaded.trials_left > 0) {
+    std::cerr << "anemone: warning: the sweep is not finished (" << loaded.trials_left
+              << " trials pending or running): the report covers its done trials (sweep run "
+                 "finishes it)\n";
+  }
 }
 
 void run_report(const Context& ctx, const ReportArgs& a) {

@@ -9,6 +9,8 @@
 #include "anemone/logger/timeline.hpp"
 #include "anemone/schema/clock.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/sweeps/results.hpp"
+#include "anemone/sweeps/store.hpp"
 #include "commands.hpp"
 
 namespace anemone::cli {
@@ -206,6 +208,22 @@ void register_store_commands(CLI::App& app, Context& ctx) {
     // A live recorder holds the mission's lock: deleting under it lost every sample it had and
     // would commit (found by a hostile-input probe). Held until the delete is done.
     const logger::MissionLock lock(db.path(), mission.id);
+    // A sweep training on the mission in another process would finish on data that is gone,
+    // and its report fail: refused like a live recorder.
+    sweeps::TrialStore trials(db);
+    for (const auto& sweep : trials.list_sweeps()) {
+      bool uses = false;
+      for (const auto& [then, now] : sweeps::current_mission_names(db, sweep))
+        uses = uses || then == del_name || now == del_name;
+      const sweeps::TrialCounts c = trials.counts(sweep.id);
+      const std::int64_t live = uses && c.running > 0 ? c.running - trials.abandoned(sweep.id) : 0;
+      if (live > 0) {
+        throw Error("mission '" + del_name + "' is used by sweep " + sweep.id + ", which has " +
+                    std::to_string(live) +
+                    " trial(s) running in another process: stop that run first (sweep cancel " +
+                    sweep.id + "), then delete; nothing was deleted");
+      }
+    }
     if (!yes && !confirm("delete mission '" + del_name + "' and all its data?")) {
       throw Error("not deleted: confirm with --yes (or answer y on a terminal)");
     }

@@ -240,6 +240,14 @@ double Dataset::time_s(const Segment& segment, std::int64_t row) const {
 void save_dataset(MissionStore& store, const MissionInfo& mission, Dataset& dataset) {
   auto& db = store.database();
   schema::Transaction tx(db);
+  // The mission read at the start may have been deleted since (a long sync), and its id given to
+  // a new mission: the dataset would then be another mission's. Its creation time tells.
+  auto same = db.prepare("SELECT created_at FROM missions WHERE id = ?");
+  same.bind(1, mission.id);
+  if (!same.step() || same.column_text(0) != mission.created_at) {
+    throw Error("mission '" + mission.meta.name +
+                "' was deleted while its dataset was computed: nothing stored");
+  }
   auto existing =
       db.prepare("SELECT id, created_at FROM datasets WHERE mission_id = ? AND hash = ?");
   existing.bind(1, mission.id).bind(2, dataset.hash);

@@ -3,7 +3,9 @@
 #include "anemone/logger/export.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <numeric>
@@ -116,8 +118,13 @@ std::int64_t write_raw_csv(MissionStore& store, const MissionInfo& mission, std:
 std::int64_t write_output(const std::filesystem::path& path,
                           const std::function<std::int64_t(std::ostream&)>& write) {
   if (path == "-") {
+    errno = 0;  // what a failing write sets (ENOSPC, EPIPE, EBADF) is the reason given
     const std::int64_t n = write(std::cout);
     std::cout.flush();
+    if (!std::cout || std::fflush(stdout) != 0 || std::ferror(stdout)) {
+      throw Error(std::string("cannot write standard output: ") +
+                  (errno != 0 ? std::strerror(errno) : "write failed"));
+    }
     return n;
   }
   std::int64_t n = 0;

@@ -31,6 +31,8 @@ namespace {
 constexpr double kNsPerSecond = 1e9;
 // A bound on the grid, so that a typo in --rate fails with a message instead of exhausting memory.
 constexpr std::int64_t kMaxGridPoints = 200'000'000;
+// SQLite's largest string or BLOB by default (SQLITE_MAX_LENGTH): one segment's values.
+constexpr std::int64_t kMaxSegmentBytes = 1'000'000'000;
 // Times are int64 nanoseconds: gaps and offsets beyond kMaxClockSeconds cannot be held, and a
 // grid finer than 1 ns would repeat its points (and spin the grid search).
 constexpr double kMaxRateHz = 1e9;
@@ -601,6 +603,16 @@ Dataset synchronize(MissionStore& store, const MissionInfo& mission, const SyncO
     if (rows < 2) {
       report.short_segment_points += rows;
       continue;
+    }
+    // A segment is stored as one SQLite value, at most kMaxSegmentBytes: said before the work.
+    const auto columns = static_cast<std::int64_t>(ds.channels.size());
+    if (rows > kMaxSegmentBytes / (8 * columns)) {
+      throw Error("a segment of " + std::to_string(rows) + " points at " +
+                  format_double(options.rate_hz) + " Hz with " + std::to_string(columns) +
+                  " channels is " +
+                  format_fixed(8.0 * static_cast<double>(rows * columns) / 1e9, 2) +
+                  " GB, over the " + format_fixed(static_cast<double>(kMaxSegmentBytes) / 1e9, 0) +
+                  " GB SQLite stores in one value: choose a lower --rate (or fewer channels)");
     }
     Segment seg;
     seg.start_s = static_cast<double>(k0) / options.rate_hz;

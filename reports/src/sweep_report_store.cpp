@@ -94,8 +94,16 @@ LoadedSweepReport load_sweep_report(schema::Database& db, const SweepReportReque
   const auto names_now = sweeps::current_mission_names(db, sweep);
   for (const auto& [mission, hash] : sweep.datasets.items()) {
     const std::string& now = names_now.at(mission);
-    in.provenance.dataset_hashes.push_back(
-        {now == mission ? mission : mission + " (now " + now + ")", hash.get<std::string>()});
+    std::string name = mission;
+    if (now != mission) name.append(" (now ").append(now).append(")");
+    in.provenance.dataset_hashes.push_back({name, hash.get<std::string>()});
+  }
+  // A sweep still running (or stopped) is reported from its done trials: said in the title.
+  const sweeps::TrialCounts counts = store.counts(sweep.id);
+  loaded.trials_left = counts.pending + counts.running;
+  if (loaded.trials_left > 0) {
+    in.title += " (unfinished: " + std::to_string(counts.done) + " of " +
+                std::to_string(counts.total()) + " trials done)";
   }
   std::map<int, bool> fold_has_baselines;
   bool channels_known = false;

@@ -12,6 +12,16 @@
 namespace anemone::schema {
 namespace {
 
+// The name SQLite is given for a file path: SQLite reads ":memory:" and (with URIs enabled, as
+// Debian's build has them) "file:..." as special names, so a relative path spelled that way
+// is passed as "./PATH", the file it names.
+std::string sqlite_filename(const std::filesystem::path& path) {
+  std::string text = path.string();
+  if (path.is_relative() && (text.starts_with(':') || text.starts_with("file:")))
+    text.insert(0, "./");
+  return text;
+}
+
 std::string describe(sqlite3* db, int rc) {
   std::string message = db ? sqlite3_errmsg(db) : sqlite3_errstr(rc);
   const int code = db ? sqlite3_extended_errcode(db) : rc;
@@ -25,6 +35,14 @@ std::string describe(sqlite3* db, int rc) {
         "made by `anemone backup`)";
   } else if ((code & 0xff) == SQLITE_CANTOPEN) {
     message += " (the folder must exist and the path must name a file, not a folder)";
+  } else if ((code & 0xff) == SQLITE_IOERR || (code & 0xff) == SQLITE_FULL) {
+    message +=
+        " (a write to the disk failed: a full disk, a file size limit (ulimit -f) or a failing "
+        "device; what was committed before is kept)";
+  } else if ((code & 0xff) == SQLITE_BUSY) {
+    message +=
+        " (another process held the database's write lock for over the 5 s this one waits: a "
+        "sync or import of a long mission writes for a while; run this again when it is done)";
   }
   return message;
 }
@@ -182,7 +200,7 @@ Database Database::open(const std::filesystem::path& path, const OpenOptions& op
     rc = sqlite3_open_v2(file_uri(path, "immutable=1").c_str(), &raw,
                          SQLITE_OPEN_READONLY | SQLITE_OPEN_URI | SQLITE_OPEN_NOMUTEX, nullptr);
   } else {
-    rc = sqlite3_open_v2(path.c_str(), &raw, flags | SQLITE_OPEN_NOMUTEX, nullptr);
+    rc = sqlite3_open_v2(sqlite_filename(path).c_str(), &raw, flags | SQLITE_OPEN_NOMUTEX, nullptr);
   }
   Database db(raw, path);
   if (rc != SQLITE_OK) {
@@ -322,23 +340,28 @@ std::vector<std::string> Database::integrity_problems() {
 }
 
 void Database::backup_to(const std::filesystem::path& destination) {
+  // A temporary of this process's own (two backups to one destination must not share it),
+  // removed with its journal whatever happens: a failed backup leaves nothing behind.
   std::filesystem::path temporary = destination;
-  temporary += ".partial";
-  std::filesystem::remove(temporary);
+  temporary += ".partial." + std::to_string(::getpid());
+  const auto remove_temporary = [&] {
+    std::error_code ec;
+    std::filesystem::remove(temporary, ec);
+    std::filesystem::remove(temporary.string() + "-journal", ec);
+  };
+  remove_temporary();
   sqlite3* target = nullptr;
-  int rc = sqlite3_open_v2(temporary.c_str(), &target, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
-                           nullptr);
-  if (rc != SQLITE_OK) {
-    std::string reason = describe(target, rc);
+  int rc = sqlite3_open_v2(sqlite_filename(temporary).c_str(), &target,
+                           SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr);
+  const auto fail = [&](const std::string& what, int code) {
+    const std::string reason = describe(target, code);
     sqlite3_close_v2(target);
-    throw Error(destination.string() + ": cannot create backup: " + reason);
-  }
+    remove_temporary();
+    throw Error(destination.string() + ": " + what + ": " + reason);
+  };
+  if (rc != SQLITE_OK) fail("cannot create backup", rc);
   sqlite3_backup* backup = sqlite3_backup_init(target, "main", db_, "main");
-  if (!backup) {
-    std::string reason = describe(target, SQLITE_ERROR);
-    sqlite3_close_v2(target);
-    throw Error(destination.string() + ": cannot start backup: " + reason);
-  }
+  if (!backup) fail("cannot start backup", SQLITE_ERROR);
   // One step copies everything under a single read transaction: in WAL mode that is a
   // consistent snapshot and does not block writers in other processes.
   do {
@@ -346,15 +369,16 @@ void Database::backup_to(const std::filesystem::path& destination) {
     if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED) sqlite3_sleep(10);
   } while (rc == SQLITE_OK || rc == SQLITE_BUSY || rc == SQLITE_LOCKED);
   sqlite3_backup_finish(backup);
-  if (rc != SQLITE_DONE) {
-    std::string reason = describe(target, rc);
-    sqlite3_close_v2(target);
-    throw Error(destination.string() + ": backup failed: " + reason);
-  }
+  if (rc != SQLITE_DONE) fail("backup failed", rc);
   // The copy is a plain rollback-journal database, complete in one file.
   sqlite3_exec(target, "PRAGMA journal_mode = DELETE", nullptr, nullptr, nullptr);
   sqlite3_close_v2(target);
-  std::filesystem::rename(temporary, destination);
+  std::error_code ec;
+  std::filesystem::rename(temporary, destination, ec);
+  if (ec) {
+    remove_temporary();
+    throw Error(destination.string() + ": cannot move the backup into place: " + ec.message());
+  }
 }
 
 // ---- Transaction -----------------------------------------------------------------------------

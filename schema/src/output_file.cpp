@@ -61,8 +61,8 @@ void write_stream(const std::filesystem::path& path, std::ios::openmode mode,
   errno = 0;
   std::ofstream file(path, std::ios::binary | mode);
   if (!file) throw write_error(named, errno);
+  errno = 0;  // what a failing write below sets (ENOSPC, EFBIG) is the reason given
   write(file);
-  errno = 0;
   file.flush();
   if (!file) throw write_error(named, errno);
   file.close();

@@ -35,7 +35,14 @@ PreparedSweep prepare_sweep(schema::Database& db, const SweepSpec& spec,
     logger::ImportOptions options;
     options.dir = imp.dir;
     options.mission = imp.mission;
-    logger::import_files(store, logger::load_mapping(imp.mapping), options);
+    try {
+      logger::import_files(store, logger::load_mapping(imp.mapping), options);
+    } catch (const Error&) {
+      // Another process running the same spec imported it meanwhile (an import is one
+      // transaction: the mission is there whole); anything else is this import's failure.
+      if (!store.find_mission(imp.mission)) throw;
+      if (log) log("mission '" + imp.mission + "' was imported by another process meanwhile");
+    }
   }
   const an::TrainJob job = an::make_train_job(spec.fixed);
   if (!(job.dataset.rate_hz > 0)) {

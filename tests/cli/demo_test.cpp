@@ -1,8 +1,18 @@
 // The demo end to end: real recorder processes fed over loopback UDP by the simulator, then the
 // rest of the pipeline, through the real binary.
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <catch2/catch.hpp>
+#include <chrono>
+#include <csignal>
+#include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "support.hpp"
 
@@ -83,4 +93,54 @@ TEST_CASE("the demo records both sample missions live and synchronizes them", "[
     CHECK(std::filesystem::file_size(out / report / "report.html") > 1000);
     CHECK(std::filesystem::file_size(out / report / "report.pdf") > 1000);
   }
+}
+
+namespace {
+
+// The processes whose command line holds `needle` (from /proc).
+int processes_with(const std::string& needle) {
+  int n = 0;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    std::ifstream in(entry.path() / "cmdline", std::ios::binary);
+    std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    if (cmdline.find(needle) != std::string::npos) ++n;
+  }
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("a demo killed while it records leaves no recorder running", "[cli][demo]") {
+  // Before, a SIGKILL or SIGTERM to demo left its recorder child running (for ever with SIGPIPE
+  // ignored), holding the mission 'recording'.
+  anemone::test::TempDir dir;
+  const auto out = dir / "d";
+  const std::string needle = (out / "anemone.db").string() + " record";
+  const pid_t demo = ::fork();
+  if (demo == 0) {
+    ::signal(SIGPIPE, SIG_IGN);  // inherited through exec, as under systemd
+    const int null = ::open("/dev/null", O_WRONLY);
+    ::dup2(null, 1);
+    ::dup2(null, 2);
+    const std::string bin = anemone::test::anemone_binary().string();
+    const std::string samples = (anemone::test::source_dir() / "sample_missions").string();
+    ::execl(bin.c_str(), bin.c_str(), "demo", "--out", out.c_str(), "--quick", "--samples",
+            samples.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  bool recording = false;
+  for (int i = 0; i < 600 && !recording; ++i) {
+    recording = processes_with(needle) > 0;
+    if (!recording) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  REQUIRE(recording);
+  ::kill(demo, SIGKILL);
+  ::waitpid(demo, nullptr, 0);
+  int left = 1;
+  for (int i = 0; i < 250 && left > 0; ++i) {  // up to 5 s for the recorder to close
+    left = processes_with(needle);
+    if (left > 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  CHECK(left == 0);
 }

@@ -322,3 +322,84 @@ TEST_CASE("backup during writes gives a consistent copy", "[cli][store][slow]") 
   CHECK((stream.samples - 1) % 500 == 0);
   CHECK(stream.samples >= 1 + 5 * 500);
 }
+
+TEST_CASE("--db names a file even when spelled like an SQLite special name", "[cli][store]") {
+  // ":memory:" and "file:..." are SQLite's own names for an in-memory database and a URI: an
+  // import there kept nothing, and "file:x.db" was written but never found again.
+  test::TempDir dir;
+  const std::string bin = test::anemone_binary().string();
+  for (const std::string name : {":memory:", "file:camp.db"}) {
+    INFO(name);
+    const auto r =
+        test::run_program({"sh", "-c",
+                           "cd '" + dir.path().string() + "' && '" + bin + "' --db '" + name +
+                               "' -q simulate --plan transit --mission m --duration 20 && '" + bin +
+                               "' --db '" + name + "' missions"});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK(r.out.find("m ") != std::string::npos);
+    CHECK(std::filesystem::is_regular_file(dir / name));
+  }
+}
+
+TEST_CASE("output that cannot reach standard output fails the command", "[cli][store]") {
+  test::TempDir dir;
+  const auto db = (dir / "a.db").string();
+  make_mission(db, "m", 50);
+  const std::string bin = test::anemone_binary().string();
+  // A full device, and a closed descriptor: exit 1 with the reason, never "wrote N rows".
+  for (const std::string redirect : {">/dev/full", ">&-"}) {
+    INFO(redirect);
+    const auto listed =
+        test::run_program({"sh", "-c", "'" + bin + "' --db '" + db + "' missions " + redirect});
+    CHECK(listed.exit_code == 1);
+    CHECK(listed.err.find("cannot write standard output") != std::string::npos);
+    const auto exported = test::run_program(
+        {"sh", "-c",
+         "'" + bin + "' --db '" + db + "' export --raw --mission m --out - " + redirect});
+    CHECK(exported.exit_code == 1);
+    CHECK(exported.err.find("cannot write standard output") != std::string::npos);
+    CHECK(exported.err.find("wrote") == std::string::npos);
+  }
+}
+
+TEST_CASE("a file size limit fails a write with a message instead of killing the command",
+          "[cli][store]") {
+  test::TempDir dir;
+  const auto db = (dir / "a.db").string();
+  make_mission(db, "m", 20000);
+  const auto out = (dir / "raw.csv").string();
+  // ulimit -f counts 512-byte blocks (dash and bash): 64 KiB, room for the database's 32 KiB
+  // shared-memory file but not for the export (about 500 KB).
+  const auto r =
+      test::run_program({"sh", "-c",
+                         "ulimit -f 128; '" + test::anemone_binary().string() + "' --db '" + db +
+                             "' export --raw --mission m --out '" + out + "'"});
+  INFO(r.err);
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("cannot write " + out) != std::string::npos);
+  CHECK_FALSE(std::filesystem::exists(out));
+  int files = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir.path())) ++files;
+  CHECK(files == 1);  // the database alone: no temporary left
+}
+
+TEST_CASE("a backup that fails leaves no partial file behind", "[cli][store]") {
+  test::TempDir dir;
+  const auto db = (dir / "a.db").string();
+  make_mission(db, "m", 5000);
+  const auto out = (dir / "copy.db").string();
+  // 64 KiB (see above): room for the shared-memory file, not for the copy (about 400 KB).
+  const auto r = test::run_program({"sh", "-c",
+                                    "ulimit -f 128; '" + test::anemone_binary().string() +
+                                        "' --db '" + db + "' backup --out '" + out + "'"});
+  INFO(r.err);
+  CHECK(r.exit_code == 1);
+  CHECK(r.err.find("backup failed") != std::string::npos);
+  CHECK_FALSE(std::filesystem::exists(out));
+  for (const auto& e : std::filesystem::directory_iterator(dir.path())) {
+    const std::string name = e.path().filename().string();
+    INFO(name);
+    CHECK(name.rfind("a.db", 0) == 0);  // a.db and its -wal / -shm only
+  }
+}

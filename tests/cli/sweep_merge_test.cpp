@@ -283,3 +283,24 @@ TEST_CASE("a mission renamed after its sweep still reaches the sweep's report an
   CHECK(datasets.contains("field"));
   CHECK(!datasets.contains("approach"));
 }
+
+TEST_CASE("the report of an unfinished sweep says so in its title and on stderr", "[cli][sweep]") {
+  anemone::test::TempDir dir;
+  anemone::test::write_file(dir / "p.toml", spec_text(""));
+  const auto db = dir / "a.db";
+  run_json({"--db", db.string(), "sweep", "run", (dir / "p.toml").string(), "--json"});
+  // One of the two trials back to pending, as a sweep still running (or stopped) has them.
+  auto q = run_program({"sqlite3", db.string(),
+                        "UPDATE trials SET state = 'pending', result = NULL, model = NULL "
+                        "WHERE key = (SELECT key FROM trials ORDER BY key LIMIT 1)"});
+  INFO(q.err);
+  REQUIRE(q.exit_code == 0);
+  const auto out = dir / "report";
+  auto rep = run_anemone({"--db", db.string(), "report", "--out", out.string(), "--format", "md"});
+  INFO(rep.err);
+  REQUIRE(rep.exit_code == 0);
+  CHECK(rep.err.find("warning: the sweep is not finished (1 trials pending or running)") !=
+        std::string::npos);
+  CHECK(anemone::test::read_file(out / "report.md").find("(unfinished: 1 of 2 trials done)") !=
+        std::string::npos);
+}

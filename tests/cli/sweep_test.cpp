@@ -479,6 +479,11 @@ TEST_CASE("two runs of one sweep both return when every trial has ended; a cance
   auto under = run_anemone({"--db", db2, "sweep", "delete", id, "--yes"});
   CHECK(under.exit_code == 1);
   CHECK_THAT(under.err, Catch::Contains("running in another process"));
+  // So is deleting a mission it trains on (the sweep finished as "done" on data that was gone).
+  auto mission = run_anemone({"--db", db2, "missions", "delete", "transit", "--yes"});
+  CHECK(mission.exit_code == 1);
+  CHECK_THAT(mission.err,
+             Catch::Contains("is used by sweep " + id) && Catch::Contains("nothing was deleted"));
   REQUIRE(run_anemone({"--db", db2, "sweep", "cancel"}).exit_code == 0);
   CHECK(exit_code_of(run) == 1);
   CHECK_THAT(anemone::test::read_file(dir / "c.log"),

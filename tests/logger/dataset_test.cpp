@@ -1,6 +1,8 @@
 // Dataset storage: saving once per hash, loading by hash prefix or latest, listing, deleting,
 // and the accessors the analysis library uses. Real SQLite files in a temporary folder.
 #include <catch2/catch.hpp>
+#include <chrono>
+#include <thread>
 
 #include "anemone/logger/dataset.hpp"
 #include "anemone/logger/store.hpp"
@@ -207,4 +209,27 @@ TEST_CASE("columns returns the named channels of a segment in the order asked",
   CHECK(x(3, 1) == Approx(0.3));    // tau_x = t held: 0.1 * 3
   CHECK(ds.time_s(seg, 3) == 0.3);
   CHECK_THROWS_WITH(ds.channel_index("psi"), Catch::Contains("tau_x, depth, heading"));
+}
+
+TEST_CASE("a dataset of a mission deleted while it was computed is not stored under another",
+          "[logger][dataset]") {
+  test::TempDir dir;
+  auto db = schema::Database::open(dir / "a.db");
+  MissionStore store(db);
+  const auto gone = make_mission(store, "long");
+  Dataset ds = synchronize(store, gone, at(10.0));
+  // Meanwhile another process deletes the mission and creates one, which gets the freed id.
+  store.delete_mission("long");
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));  // creation times differ
+  const auto other = make_mission(store, "other");
+  REQUIRE(other.id == gone.id);
+  const std::size_t before = list_datasets(store, other).size();
+  CHECK_THROWS_WITH(save_dataset(store, gone, ds), Catch::Contains("mission 'long' was deleted") &&
+                                                       Catch::Contains("nothing stored"));
+  CHECK(list_datasets(store, other).size() == before);
+  // The same mission renamed meanwhile keeps its dataset.
+  Dataset again = synchronize(store, other, at(10.0));
+  store.rename_mission("other", "renamed");
+  save_dataset(store, other, again);
+  CHECK(list_datasets(store, store.get_mission("renamed")).size() == before + 1);
 }

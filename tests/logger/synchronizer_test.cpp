@@ -465,6 +465,21 @@ TEST_CASE("settings beyond the nanosecond clock are refused, not wrapped", "[log
   CHECK_THROWS_WITH(f.sync(wide), Catch::Contains("choose a lower --rate"));
 }
 
+TEST_CASE("a segment too large for one SQLite value is refused before it is computed",
+          "[logger][sync]") {
+  // 70 s at 1 MHz: 70 million points, within the grid limit, but 2 channels of them are 1.12 GB,
+  // over SQLite's 1 GB value: refused at once, not after filling it and failing to store it.
+  Fixture f;
+  auto c = f.stream("control", false, {control("tau_x")});
+  auto s = f.stream("state", false, {state("depth")});
+  f.rows(c, {0, 70'000}, {{1.0}, {2.0}});
+  f.rows(s, {0, 70'000}, {{1.0}, {2.0}});
+  SyncOptions o = at(1e6);
+  o.max_gap_s = 100.0;
+  CHECK_THROWS_WITH(f.sync(o),
+                    Catch::Contains("1.12 GB") && Catch::Contains("choose a lower --rate"));
+}
+
 TEST_CASE("a mission whose streams never overlap has no segment and says so", "[logger][sync]") {
   Fixture f;
   auto c = f.stream("control", false, {control("tau_x")});

@@ -160,6 +160,9 @@ struct SweepReportRequest {
 struct LoadedSweepReport {
   SweepReportInput input;
   SweepReportOptions options;
+  // Trials pending or running: a sweep still running (or stopped) is reported from its done
+  // trials, its title saying "unfinished".
+  std::int64_t trials_left = 0;
 };
 LoadedSweepReport load_sweep_report(schema::Database& db, const SweepReportRequest& request);
 

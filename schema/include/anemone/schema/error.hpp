@@ -22,8 +22,9 @@ class Error : public std::runtime_error {
 // to them (std::bad_alloc's "std::bad_alloc").
 inline std::string describe(const std::exception& e) {
   if (dynamic_cast<const std::bad_alloc*>(&e)) {
-    return "out of memory: the job needs more memory than this machine gives it (fewer or "
-           "smaller layers, lower orders, a smaller grid, or a lower --rate)";
+    return "out of memory: the job needs more memory than this machine gives it (less data "
+           "at once: fewer or smaller files, a shorter mission, a lower --rate; or a smaller "
+           "network: fewer or smaller layers, lower orders)";
   }
   return e.what();
 }
