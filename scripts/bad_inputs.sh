@@ -77,4 +77,7 @@ try "mission named like SQL injection" $A --db $db simulate --plan transit --mis
 sqlite3 $db "SELECT name FROM missions" | grep -c "DROP TABLE" | sed 's/^/  stored verbatim rows: /'
 before=$(digest)
 try "mission rename to an existing name" $A --db $db missions rename good "$N"
+try "export --out - to a full device" sh -c "'$A' --db '$db' export --mission good --out - >/dev/full"
+try "export under a 64 KiB file size limit" sh -c "ulimit -f 128; '$A' --db '$db' export --raw --mission good --out big.csv"
+try "--weight-decay -1" $A --db $db train --mission good --rate 10 --weight-decay -1 --out x.model
 echo "work dir: $W"
