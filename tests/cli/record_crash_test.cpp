@@ -310,8 +310,12 @@ TEST_CASE("random SIGKILLs of recordings under UDP load lose at most the last ba
       int status = rec.wait(nullptr);
       if (!WIFSIGNALED(status)) FAIL("the recorder exited by itself: " << rec.stderr_text());
     }
-    if (!std::filesystem::exists(db_path)) {
-      REQUIRE(starting);  // killed before the database file was created: nothing to lose
+    std::error_code ec;
+    if (!std::filesystem::exists(db_path) || std::filesystem::file_size(db_path, ec) == 0) {
+      // Killed before the database file was created, or after SQLite created it and before it
+      // wrote its first page: nothing to lose (`check` refuses an empty file as no database;
+      // the next recorder makes it one).
+      REQUIRE(starting);
       continue;
     }
     auto r = anemone::test::run_anemone({"--db", db_path.string(), "check", "--recover", "--json"});
