@@ -3,11 +3,10 @@
 
 #include <cerrno>
 #include <csignal>
-#include <cstdio>
-#include <cstring>
 #include <iostream>
 
 #include "anemone/schema/error.hpp"
+#include "anemone/schema/output_file.hpp"
 #include "commands.hpp"
 
 // Before the try below only the options are declared, which CLI11 refuses (throws) only for a
@@ -48,6 +47,10 @@ int main(int argc, char** argv) {
 
   try {
     app.parse(argc, argv);
+    // What went to standard output must have got there: a full disk, a closed descriptor or a
+    // broken pipe (SIGPIPE ignored) would otherwise end in exit 0 with the output cut short.
+    errno = 0;
+    anemone::schema::flush_standard_output();
   } catch (const CLI::Success& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
@@ -58,15 +61,6 @@ int main(int argc, char** argv) {
     return 1;
   } catch (const std::exception& e) {
     std::cerr << "anemone: error: " << anemone::describe(e) << '\n';
-    return 1;
-  }
-  // What went to standard output must have got there: a full disk, a closed descriptor or a
-  // broken pipe (SIGPIPE ignored) would otherwise end in exit 0 with the output cut short.
-  errno = 0;
-  std::cout.flush();
-  if (!std::cout || std::fflush(stdout) != 0 || std::ferror(stdout)) {
-    std::cerr << "anemone: error: cannot write standard output: "
-              << (errno != 0 ? std::strerror(errno) : "write failed") << '\n';
     return 1;
   }
   return 0;

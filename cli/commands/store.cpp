@@ -1,5 +1,6 @@
 // init, missions (list, show, rename, delete), check, backup.
 #include <unistd.h>
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -212,12 +213,11 @@ void register_store_commands(CLI::App& app, Context& ctx) {
     // and its report fail: refused like a live recorder.
     sweeps::TrialStore trials(db);
     for (const auto& sweep : trials.list_sweeps()) {
-      bool uses = false;
-      for (const auto& [then, now] : sweeps::current_mission_names(db, sweep))
-        uses = uses || then == del_name || now == del_name;
-      const sweeps::TrialCounts c = trials.counts(sweep.id);
-      const std::int64_t live = uses && c.running > 0 ? c.running - trials.abandoned(sweep.id) : 0;
-      if (live > 0) {
+      const std::int64_t live = trials.live(sweep.id);
+      if (live == 0) continue;
+      const auto names = sweeps::current_mission_names(db, sweep);
+      if (std::any_of(names.begin(), names.end(),
+                      [](const auto& n) { return n.first == del_name || n.second == del_name; })) {
         throw Error("mission '" + del_name + "' is used by sweep " + sweep.id + ", which has " +
                     std::to_string(live) +
                     " trial(s) running in another process: stop that run first (sweep cancel " +

@@ -798,7 +798,7 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
       return;
     }
     // A run still holding trials would die on its next write ("no sweep"), its work lost.
-    if (const std::int64_t live = c.running - store.abandoned(s.id); live > 0) {
+    if (const std::int64_t live = store.live(s.id); live > 0) {
       throw Error("sweep " + s.id + " has " + std::to_string(live) +
                   " trial(s) running in another process: stop that run first (sweep cancel " +
                   s.id + ", or SIGINT to it), then delete; nothing was deleted");

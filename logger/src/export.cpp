@@ -4,9 +4,6 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <cstdio>
-#include <cstring>
-#include <fstream>
 #include <iostream>
 #include <numeric>
 
@@ -120,11 +117,7 @@ std::int64_t write_output(const std::filesystem::path& path,
   if (path == "-") {
     errno = 0;  // what a failing write sets (ENOSPC, EPIPE, EBADF) is the reason given
     const std::int64_t n = write(std::cout);
-    std::cout.flush();
-    if (!std::cout || std::fflush(stdout) != 0 || std::ferror(stdout)) {
-      throw Error(std::string("cannot write standard output: ") +
-                  (errno != 0 ? std::strerror(errno) : "write failed"));
-    }
+    schema::flush_standard_output();
     return n;
   }
   std::int64_t n = 0;

@@ -22,27 +22,30 @@ std::string sqlite_filename(const std::filesystem::path& path) {
   return text;
 }
 
+// What anemone adds to SQLite's message, by primary result code.
+constexpr const char* kWriteFailed =
+    "a write to the disk failed: a full disk, a file size limit (ulimit -f) or a failing device; "
+    "what was committed before is kept";
+constexpr std::pair<int, const char*> kHints[] = {
+    {SQLITE_READONLY,
+     "the database file or its folder is read-only: commands that write need writable storage; "
+     "commands that only read still work"},
+    {SQLITE_CORRUPT,
+     "the database file is damaged: `anemone check` says where; restore it from a copy made by "
+     "`anemone backup`"},
+    {SQLITE_CANTOPEN, "the folder must exist and the path must name a file, not a folder"},
+    {SQLITE_IOERR, kWriteFailed},
+    {SQLITE_FULL, kWriteFailed},
+    {SQLITE_BUSY,
+     "another process held the database's write lock for over the 5 s this one waits: a sync "
+     "or import of a long mission writes for a while; run this again when it is done"},
+};
+
 std::string describe(sqlite3* db, int rc) {
   std::string message = db ? sqlite3_errmsg(db) : sqlite3_errstr(rc);
-  const int code = db ? sqlite3_extended_errcode(db) : rc;
-  if ((code & 0xff) == SQLITE_READONLY) {
-    message +=
-        " (the database file or its folder is read-only: commands that write need "
-        "writable storage; commands that only read still work)";
-  } else if ((code & 0xff) == SQLITE_CORRUPT) {
-    message +=
-        " (the database file is damaged: `anemone check` says where; restore it from a copy "
-        "made by `anemone backup`)";
-  } else if ((code & 0xff) == SQLITE_CANTOPEN) {
-    message += " (the folder must exist and the path must name a file, not a folder)";
-  } else if ((code & 0xff) == SQLITE_IOERR || (code & 0xff) == SQLITE_FULL) {
-    message +=
-        " (a write to the disk failed: a full disk, a file size limit (ulimit -f) or a failing "
-        "device; what was committed before is kept)";
-  } else if ((code & 0xff) == SQLITE_BUSY) {
-    message +=
-        " (another process held the database's write lock for over the 5 s this one waits: a "
-        "sync or import of a long mission writes for a while; run this again when it is done)";
+  const int code = (db ? sqlite3_extended_errcode(db) : rc) & 0xff;
+  for (const auto& [hint_code, hint] : kHints) {
+    if (code == hint_code) message.append(" (").append(hint).append(")");
   }
   return message;
 }

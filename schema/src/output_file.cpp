@@ -5,8 +5,10 @@
 
 #include <array>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <iostream>
 #include <ostream>
 #include <string>
 #include <string_view>
@@ -102,6 +104,14 @@ void replace_file(const std::filesystem::path& path,
   if (dfd >= 0) {
     ::fsync(dfd);
     ::close(dfd);
+  }
+}
+
+void flush_standard_output() {
+  std::cout.flush();
+  if (!std::cout || std::fflush(stdout) != 0 || std::ferror(stdout)) {
+    throw Error(std::string("cannot write standard output: ") +
+                (errno != 0 ? std::strerror(errno) : "write failed"));
   }
 }
 

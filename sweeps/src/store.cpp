@@ -254,6 +254,11 @@ std::int64_t TrialStore::abandoned(const std::string& sweep_id) {
   return n;
 }
 
+std::int64_t TrialStore::live(const std::string& sweep_id) {
+  const std::int64_t running = counts(sweep_id).running;
+  return running > 0 ? running - abandoned(sweep_id) : 0;
+}
+
 TrialStore::Recent TrialStore::finished_since(const std::string& sweep_id, double seconds) {
   auto s = db_.prepare(
       "SELECT count(*), (julianday('now') - min(julianday(t.finished_at) - "

@@ -104,8 +104,7 @@ constexpr Index kAutoPatienceSteps = 500;
 // linear start with the layers' poles seeded from the linear model (`--layer-poles linear`);
 // `--recipe deep` a deeper network from a random start, trained with many small steps (the
 // network and schedule of bench/cascaded_tanks.sh, capped at kDeepRecipeMaxSteps optimizer
-// steps); `--recipe layers` the layers alone from their
-// random draw, the linear path silent
+// steps); `--recipe layers` the layers alone from their random draw, the linear path silent
 // (`--linear-outputs none`; not one auto chooses from). A recipe's options apply where none is
 // given. `--recipe auto` (the default) is linear
 // unless no option of the architecture or the training procedure (kRecipeKeys) is given and the

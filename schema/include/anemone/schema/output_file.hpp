@@ -27,4 +27,9 @@ void replace_file(const std::filesystem::path& path,
                   const std::function<void(std::ostream&)>& write);
 void replace_file(const std::filesystem::path& path, std::string_view bytes);
 
+// Flushes standard output and throws Error "cannot write standard output: REASON" when what
+// was written did not get there (a full disk, a closed descriptor, a broken pipe with SIGPIPE
+// ignored). REASON is errno's: set it to 0 before the writes this checks.
+void flush_standard_output();
+
 }  // namespace anemone::schema

@@ -107,6 +107,8 @@ class TrialStore {
   // killed sweep, a crashed MPI job: rank 0's PID holds its leases): the next claim() takes them
   // over at once. Leases of other hosts are not counted (their processes cannot be checked).
   std::int64_t abandoned(const std::string& sweep_id);
+  // Running trials of the sweep not known abandoned: another process may be training them.
+  std::int64_t live(const std::string& sweep_id);
   // Trials of the sweep that finished (done or failed) in the last `seconds`, by finished_at,
   // and the seconds they span: from the earliest one's start (finished_at - its seconds), at
   // most `seconds` ago, to now. Their count over the span is the sweep's recent rate.
