@@ -264,7 +264,10 @@ const std::vector<OptionDef>& option_defs() {
         def("linear-outputs", "all|none|CHANNELS", "all",
             "--init linear: the outputs that start from the linear model (a comma list of "
             "--outputs); the others start from the layers' random draw, their linear path "
-            "silent (the layers recipe: none; docs/engine.md, Initialization)",
+            "silent (the layers recipe: none; docs/engine.md, Initialization); not given "
+            "(and no --init, --recipe, --layer-poles, --initial-state or --trainer), train "
+            "chooses per output by cross-validation, leaving one mission or segment out "
+            "(docs/engine.md, Choices)",
             Kind::Names),
         def("optimizer", "KIND", "adam", "adam or lbfgs", Kind::Choice, {"adam", "lbfgs"}),
         def("lr", "NUMBER", format_double(t.lr), "Adam step size", Kind::Number),
@@ -324,10 +327,11 @@ const std::vector<OptionDef>& option_defs() {
                 "); layers: the layers alone from their random draw (--linear-outputs none); "
                 "options given beside a recipe win; auto: when no option of the architecture "
                 "or the training procedure is given and the horizon is inf, the one of the three "
-                "with the lowest " +
+                "with the lowest cross-validated error on the training data (leaving one "
+                "mission or segment out, else " +
                 int_text(kRecipeFolds) +
-                "-fold cross-validated error on the training data (a tie keeps linear), else "
-                "linear (docs/engine.md, Recipes)",
+                " blocks; a tie keeps linear), else linear with each output's start chosen "
+                "the same way (docs/engine.md, Recipes and Choices)",
             Kind::Choice, {"auto", "linear", "poles", "deep", "layers"}),
         def("seed", "INT", "1", "Seed of every random choice", Kind::Seed),
     };
@@ -899,8 +903,14 @@ TrainOptionValues warm_start_options(const TrainOptionValues& given, const Model
     }
   }
   const auto chosen = from.info.find("recipe");
-  if (chosen != from.info.end() && chosen->is_object() && chosen->value("selected", false))
-    options["recipe"] = chosen->value("chosen", std::string("linear"));
+  if (chosen != from.info.end() && chosen->is_object() && chosen->value("selected", false)) {
+    // A start choice picked the outputs that keep the linear start; a recipe choice the recipe.
+    if (chosen->value("choice", std::string("recipe")) == "start") {
+      options.try_emplace("linear-outputs", chosen->value("linear_outputs", std::string("all")));
+    } else {
+      options["recipe"] = chosen->value("chosen", std::string("linear"));
+    }
+  }
   return options;
 }
 
@@ -1006,7 +1016,7 @@ TrainSummary fit_model(ModelFile& model, const SequenceSet& data, const TrainCal
   return summary;
 }
 
-// ---- Recipes ---------------------------------------------------------------------------------
+// ---- Recipes and the start: choices by cross-validation ---------------------------------------
 
 namespace {
 
@@ -1037,34 +1047,119 @@ void split_fold(const SequenceSet& data, int folds, int fold, SequenceSet& train
   train = exclude_time(data, block);
 }
 
-// The held-out error of choose_recipe(): the model runs over all of `data` as `eval` runs it
-// (free run from its initial state, eval's default warm-up, anchored windows of `horizon_s`),
-// so that the held-out block starts from the state the inputs before it leave; scored on the
-// block's samples only: the mean over the channels of (RMSE / sd)^2.
-double heldout_error(const ModelFile& model, const SequenceSet& data,
-                     const std::vector<SampleMask>& held, double horizon_s, const Vector& sd) {
+// The segments of `data` whose index `keep` accepts, as a set of their own.
+SequenceSet segments_where(const SequenceSet& data, const std::function<bool(std::size_t)>& keep) {
+  SequenceSet out;
+  out.rate_hz = data.rate_hz;
+  out.input_channels = data.input_channels;
+  out.output_channels = data.output_channels;
+  for (std::size_t s = 0; s < data.segments(); ++s) {
+    if (!keep(s)) continue;
+    out.inputs.push_back(data.inputs[s]);
+    out.outputs.push_back(data.outputs[s]);
+    out.start_s.push_back(data.start_s[s]);
+    out.mission.push_back(data.mission[s]);
+  }
+  return out;
+}
+
+// The held-out error of choose_recipe(), per output channel: the model runs over `test` as
+// `eval` runs it (free run from its initial state, eval's default warm-up, anchored windows of
+// `horizon_s`) and is scored on the `held` samples only: (RMSE / sd)^2.
+std::vector<double> heldout_errors(const ModelFile& model, const SequenceSet& test,
+                                   const std::vector<SampleMask>& held, double horizon_s,
+                                   const Vector& sd) {
   ProtocolOptions protocol;
-  protocol.rate_hz = data.rate_hz;
+  protocol.rate_hz = test.rate_hz;
   protocol.horizon_s = horizon_s;
-  protocol.warmup_s = default_warmup_s(data.rate_hz);
+  protocol.warmup_s = default_warmup_s(test.rate_hz);
   ProtocolOutput out =
-      apply_protocol(data.outputs, simulate_model(model, data, std::nullopt), protocol, true);
+      apply_protocol(test.outputs, simulate_model(model, test, std::nullopt), protocol, true);
   for (std::size_t s = 0; s < out.evaluated.size(); ++s) {
     out.evaluated[s] = out.evaluated[s] && held[s];
   }
   std::vector<bool> is_angle;
-  for (const auto& c : data.output_channels) is_angle.push_back(c.is_angle);
-  const auto metrics = pooled_metrics(data.outputs, out.reported, out.evaluated, is_angle);
-  double sum = 0.0;
+  for (const auto& c : test.output_channels) is_angle.push_back(c.is_angle);
+  const auto metrics = pooled_metrics(test.outputs, out.reported, out.evaluated, is_angle);
+  std::vector<double> errors;
   for (std::size_t c = 0; c < metrics.size(); ++c) {
     const double r = metrics[c].rmse / sd(static_cast<Index>(c));
-    sum += std::isfinite(r) ? r * r : std::numeric_limits<double>::infinity();
+    errors.push_back(std::isfinite(r) ? r * r : std::numeric_limits<double>::infinity());
   }
-  return metrics.empty() ? std::numeric_limits<double>::infinity()
-                         : sum / static_cast<double>(metrics.size());
+  return errors;
+}
+
+double mean_of(const std::vector<double>& v) {
+  if (v.empty()) return std::numeric_limits<double>::infinity();
+  double sum = 0.0;
+  for (double x : v) sum += x / static_cast<double>(v.size());
+  return sum;
 }
 
 }  // namespace
+
+ChoiceFolds choice_folds(const SequenceSet& data) {
+  ChoiceFolds folds;
+  // The groups: missions in order of first appearance, else segments.
+  std::vector<std::string> missions;
+  for (const auto& m : data.mission) {
+    if (std::find(missions.begin(), missions.end(), m) == missions.end()) missions.push_back(m);
+  }
+  std::vector<int> group(data.segments());
+  std::vector<std::string> group_names;
+  if (missions.size() >= 2) {
+    folds.kind = "mission";
+    group_names = missions;
+    for (std::size_t s = 0; s < data.segments(); ++s) {
+      group[s] = static_cast<int>(std::find(missions.begin(), missions.end(), data.mission[s]) -
+                                  missions.begin());
+    }
+  } else if (data.segments() >= 2) {
+    folds.kind = "segment";
+    for (std::size_t s = 0; s < data.segments(); ++s) {
+      group[s] = static_cast<int>(s);
+      group_names.push_back(data.mission[s] + "#" + std::to_string(s + 1));
+    }
+  } else {
+    folds.kind = "block";
+    for (int f = 0; f < kRecipeFolds; ++f) {
+      SequenceSet train;
+      std::vector<SampleMask> held;
+      split_fold(data, kRecipeFolds, f, train, held);
+      folds.train.push_back(std::move(train));
+      folds.test.push_back(data);
+      folds.held.push_back(std::move(held));
+      folds.held_out.push_back({"block " + std::to_string(f + 1)});
+    }
+    return folds;
+  }
+  const int groups = static_cast<int>(group_names.size());
+  const int k = std::min(groups, kMaxGroupFolds);
+  for (int f = 0; f < k; ++f) {
+    auto in_fold = [&](std::size_t s) { return group[s] * k / groups == f; };
+    folds.train.push_back(segments_where(data, [&](std::size_t s) { return !in_fold(s); }));
+    folds.test.push_back(segments_where(data, in_fold));
+    std::vector<SampleMask> held;
+    for (const auto& inputs : folds.test.back().inputs)
+      held.push_back(SampleMask::Constant(inputs.rows(), true));
+    folds.held.push_back(std::move(held));
+    std::vector<std::string> names;
+    for (int g = 0; g < groups; ++g) {
+      if (g * k / groups == f) names.push_back(group_names[static_cast<std::size_t>(g)]);
+    }
+    folds.held_out.push_back(std::move(names));
+  }
+  return folds;
+}
+
+bool start_is_auto(const TrainOptionValues& given) {
+  const auto recipe = given.find("recipe");
+  if (recipe != given.end() && recipe->second != "auto") return false;
+  for (const char* name : {"init", "linear-outputs", "layer-poles", "initial-state", "trainer"}) {
+    if (given.contains(name)) return false;
+  }
+  return true;
+}
 
 RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& data,
                            const TrainCallbacks& callbacks, int threads) {
@@ -1072,33 +1167,39 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
   choice.options = given;
   choice.recipe =
       given.contains("recipe") && given.at("recipe") != "auto" ? given.at("recipe") : "linear";
-  if (!recipe_is_auto(given) || data.segments() == 0) return choice;
+  const bool recipes = recipe_is_auto(given);
+  if ((!recipes && !start_is_auto(given)) || data.segments() == 0) return choice;
+  choice.kind = recipes ? "recipe" : "start";
+  const std::vector<std::string> candidates =
+      recipes ? std::vector<std::string>(std::begin(kRecipes), std::end(kRecipes))
+              : std::vector<std::string>{"linear", "layers"};
   const auto start = std::chrono::steady_clock::now();
   const Vector sd =
       Normalization::Fit(data.inputs, data.outputs, data.input_channels, data.output_channels)
           .output_std;
+  for (const auto& c : data.output_channels) choice.output_names.push_back(c.name);
   // The baselines are not part of the score: every fold model shares one fit of them.
   const std::string baselines = baselines_to_json(BaselineModels{});
-  std::vector<SequenceSet> train(kRecipeFolds);
-  std::vector<std::vector<SampleMask>> held(kRecipeFolds);
-  for (int f = 0; f < kRecipeFolds; ++f) split_fold(data, kRecipeFolds, f, train[f], held[f]);
-  for (const char* recipe : kRecipes) {
+  const ChoiceFolds folds = choice_folds(data);
+  choice.fold_kind = folds.kind;
+  for (const std::string& recipe : candidates) {
     TrainOptionValues options = given;
     options["recipe"] = recipe;
     TrainJob job = make_train_job(options);
     job.options.threads = threads;
-    RecipeChoice::Score score{recipe, {}, 0.0};
-    for (int f = 0; f < kRecipeFolds; ++f) {
+    RecipeChoice::Score score{recipe, {}, 0.0, {}};
+    std::vector<std::vector<double>> per_output(data.output_channels.size());
+    for (int f = 0; f < folds.folds(); ++f) {
       std::string failed;
-      double error = std::numeric_limits<double>::infinity();
-      if (train[f].segments() == 0) {
+      std::vector<double> errors;
+      if (folds.train[f].segments() == 0) {
         failed = "no training data";
       } else {
         try {
-          ModelFile model = new_model(job, train[f], {}, {}, &baselines);
+          ModelFile model = new_model(job, folds.train[f], {}, {}, &baselines);
           TrainCallbacks fold_callbacks;
           fold_callbacks.on_epoch = callbacks.on_epoch;
-          const TrainSummary s = fit_model(model, train[f], fold_callbacks);
+          const TrainSummary s = fit_model(model, folds.train[f], fold_callbacks);
           if (s.status == TrainStatus::Interrupted) {
             choice.interrupted = true;
             return choice;
@@ -1106,35 +1207,55 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
           if (s.status == TrainStatus::NoData) {
             failed = s.message;
           } else {
-            error = heldout_error(model, data, held[f], job.horizon_s, sd);
+            errors = heldout_errors(model, folds.test[f], folds.held[f], job.horizon_s, sd);
           }
         } catch (const Error& e) {
           failed = e.what();
         }
       }
-      // A recipe that cannot train on a fold leaves nothing to compare: linear, as without folds.
-      if (!failed.empty()) choice.undecided = true;
-      score.folds.push_back(error);
+      // A candidate that cannot train on a fold leaves nothing to compare: linear, as without.
+      if (!failed.empty()) {
+        choice.undecided = true;
+        errors.assign(per_output.size(), std::numeric_limits<double>::infinity());
+      }
+      for (std::size_t c = 0; c < per_output.size(); ++c) per_output[c].push_back(errors[c]);
+      score.folds.push_back(mean_of(errors));
       if (callbacks.log) {
-        callbacks.log("recipe " + std::string(recipe) + ", fold " + std::to_string(f + 1) + "/" +
-                      std::to_string(kRecipeFolds) + ": " +
-                      (failed.empty() ? "held-out error " + format_fixed(error, 6)
-                                      : "not trained (" + failed + ")"));
+        callbacks.log(choice.kind + " " + recipe + ", fold " + std::to_string(f + 1) + "/" +
+                      std::to_string(folds.folds()) + ": " +
+                      (failed.empty() ? "held-out error " + format_fixed(mean_of(errors), 6)
+                                      : "not trained (" + failed + ")") +
+                      " (" + (folds.kind == "block" ? "" : folds.kind + " ") +
+                      fmt::format("{}", fmt::join(folds.held_out[f], ", ")) + " held out)");
       }
     }
-    for (double e : score.folds) score.mean += e / static_cast<double>(score.folds.size());
+    score.mean = mean_of(score.folds);
+    for (const auto& errors : per_output) score.outputs.push_back(mean_of(errors));
     choice.scores.push_back(std::move(score));
   }
-  // The lowest mean; a tie keeps the earlier recipe of kRecipes (linear first).
-  double best = choice.scores[0].mean;
-  choice.recipe = "linear";
-  for (std::size_t r = 1; r < choice.scores.size() && !choice.undecided; ++r) {
-    if (choice.scores[r].mean < best) {
-      best = choice.scores[r].mean;
-      choice.recipe = choice.scores[r].recipe;
+  if (recipes) {
+    // The lowest mean; a tie keeps the earlier recipe of kRecipes (linear first).
+    double best = choice.scores[0].mean;
+    choice.recipe = "linear";
+    for (std::size_t r = 1; r < choice.scores.size() && !choice.undecided; ++r) {
+      if (choice.scores[r].mean < best) {
+        best = choice.scores[r].mean;
+        choice.recipe = choice.scores[r].recipe;
+      }
     }
+    choice.options["recipe"] = choice.recipe;
+  } else {
+    // Per output: the layers alone where their error is lower, the linear start otherwise.
+    std::vector<std::string> linear;
+    for (std::size_t c = 0; c < choice.output_names.size(); ++c) {
+      if (choice.undecided || !(choice.scores[1].outputs[c] < choice.scores[0].outputs[c]))
+        linear.push_back(choice.output_names[c]);
+    }
+    choice.linear_outputs = linear.size() == choice.output_names.size() ? "all"
+                            : linear.empty()                            ? "none"
+                                                                        : join_names(linear);
+    choice.options["linear-outputs"] = choice.linear_outputs;
   }
-  choice.options["recipe"] = choice.recipe;
   choice.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return choice;
 }
@@ -1148,21 +1269,26 @@ void apply_recipe(TrainJob& job, const RecipeChoice& choice) {
 }
 
 nlohmann::json recipe_choice_json(const RecipeChoice& choice) {
+  auto number = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
   nlohmann::json scores = nlohmann::json::object();
   for (const auto& s : choice.scores) {
     nlohmann::json folds = nlohmann::json::array();
-    for (double e : s.folds)
-      folds.push_back(std::isfinite(e) ? nlohmann::json(e) : nlohmann::json());
-    scores[s.recipe] = {
-        {"folds", folds},
-        {"mean", std::isfinite(s.mean) ? nlohmann::json(s.mean) : nlohmann::json()}};
+    for (double e : s.folds) folds.push_back(number(e));
+    nlohmann::json outputs = nlohmann::json::object();
+    for (std::size_t c = 0; c < s.outputs.size() && c < choice.output_names.size(); ++c)
+      outputs[choice.output_names[c]] = number(s.outputs[c]);
+    scores[s.recipe] = {{"folds", folds}, {"mean", number(s.mean)}, {"outputs", outputs}};
   }
-  return {{"chosen", choice.recipe},
-          {"selected", choice.selected()},
-          {"undecided", choice.undecided},
-          {"folds", choice.selected() ? kRecipeFolds : 0},
-          {"scores", scores},
-          {"seconds", choice.seconds}};
+  nlohmann::json j = {{"chosen", choice.recipe},
+                      {"choice", choice.kind},
+                      {"selected", choice.selected()},
+                      {"undecided", choice.undecided},
+                      {"folds", choice.selected() ? choice.scores.front().folds.size() : 0},
+                      {"fold_kind", choice.fold_kind},
+                      {"scores", scores},
+                      {"seconds", choice.seconds}};
+  if (choice.kind == "start") j["linear_outputs"] = choice.linear_outputs;
+  return j;
 }
 
 // ---- Evaluation ------------------------------------------------------------------------------

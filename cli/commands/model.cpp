@@ -162,14 +162,56 @@ std::string recipe_scores_text(const nlohmann::json& recipe) {
   return text;
 }
 
+// "recipe deep: held-out error deep 0.1, linear 0.3, poles 0.3 (3 folds, 2.1 s)", or for a start
+// choice "start: linear for depth, layers for heading (held-out error depth 0.2 / 0.3, ...)".
+std::string choice_text(const nlohmann::json& recipe) {
+  const std::string folds = std::to_string(recipe.value("folds", 0)) + " folds by " +
+                            recipe.value("fold_kind", std::string("block"));
+  const std::string seconds = recipe.contains("seconds")
+                                  ? ", " + duration_text(recipe["seconds"].get<double>())
+                                  : std::string();
+  const std::string undecided = recipe.value("undecided", false)
+                                    ? "; a candidate could not train on every fold, so linear"
+                                    : "";
+  if (recipe.value("choice", std::string("recipe")) != "start") {
+    return "recipe " + recipe.value("chosen", std::string("linear")) + ": held-out error " +
+           recipe_scores_text(recipe) + " (" + folds + seconds + ")" + undecided;
+  }
+  std::string text =
+      "start (--linear-outputs " + recipe.value("linear_outputs", std::string()) + "):";
+  const auto& scores = recipe["scores"];
+  if (scores.contains("linear") && scores.contains("layers")) {
+    for (const auto& [name, linear] : scores["linear"]["outputs"].items()) {
+      const auto& layers = scores["layers"]["outputs"][name];
+      auto f = [](const nlohmann::json& v) {
+        return v.is_number() ? fixed(v.get<double>(), 6) : "-";
+      };
+      const bool keeps = !(layers.is_number() && linear.is_number() &&
+                           layers.get<double>() < linear.get<double>());
+      text += " " + name + " " + (keeps ? "linear" : "layers") + " (held-out error linear " +
+              f(linear) + ", layers " + f(layers) + ");";
+    }
+    text.pop_back();
+  }
+  return text + " (" + folds + seconds + ")" + undecided;
+}
+
 // --recipe auto (analysis::choose_recipe) with progress lines and the stop signals; an
 // interrupted choice is an error (nothing is written, nothing to resume).
 an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionValues& options,
                                       const an::SequenceSet& data, int threads,
                                       logger::StopSignals& signals, std::string& stop_reason) {
-  if (!an::recipe_is_auto(options)) return an::choose_recipe(options, data);  // nothing to run
-  ctx.log("choosing the recipe (linear, poles or deep) by " + std::to_string(an::kRecipeFolds) +
-          "-fold cross-validation on the training data (--recipe linear|poles|deep skips this)");
+  const bool recipes = an::recipe_is_auto(options);
+  if (!recipes && !an::start_is_auto(options)) return an::choose_recipe(options, data);  // none
+  const an::ChoiceFolds folds = an::choice_folds(data);
+  const std::string how = std::to_string(folds.folds()) + "-fold cross-validation (" +
+                          (folds.kind == "block" ? std::string("consecutive blocks")
+                                                 : "leave one " + folds.kind + " out") +
+                          ") on the training data";
+  ctx.log(recipes ? "choosing the recipe (linear, poles or deep) by " + how +
+                        " (--recipe linear|poles|deep skips this)"
+                  : "choosing each output's start (the linear start or the layers alone) by " +
+                        how + " (--init, --recipe or --linear-outputs skips this)");
   an::TrainCallbacks callbacks;
   callbacks.log = [&](const std::string& line) { ctx.log(line); };
   callbacks.on_epoch = [&](const an::EpochReport&, const an::TrainerState&) {
@@ -181,12 +223,23 @@ an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionV
     throw Error("training interrupted by " + stop_reason +
                 " while choosing the recipe; nothing written (run the command again)");
   }
-  ctx.log("recipe " + choice.recipe + ": held-out error " +
-          recipe_scores_text(an::recipe_choice_json(choice)) + " (" +
-          duration_text(choice.seconds) + ")" +
-          (choice.undecided ? "; a recipe could not train on every fold, so linear" : ""));
+  ctx.log(choice_text(an::recipe_choice_json(choice)));
   return choice;
 }
+
+// Whether every member of an ensemble has the same parameters as the first (a seed that changed
+// nothing: the linear start kept by every member, say), so that the ensemble is one model.
+bool identical_members(const std::vector<an::ModelFile>& models) {
+  return models.size() > 1 && std::all_of(models.begin() + 1, models.end(), [&](const auto& m) {
+           return m.parameters.size() == models.front().parameters.size() &&
+                  m.parameters == models.front().parameters;
+         });
+}
+
+const char* const kIdenticalMembers =
+    "the members are identical (every seed gave the same parameters: the linear start kept, "
+    "nothing the seed draws mattered), so the ensemble is one model; train --linear-outputs or "
+    "--init random gives the seeds something to vary";
 
 // train --seeds: one model per seed on the same data, written as one ensemble file. No
 // checkpoints (an interrupted ensemble is trained again); the baselines are fitted once.
@@ -247,9 +300,21 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
     models.push_back(std::move(model));
   }
   an::save_models(a.out, models, an::parse_archive_format(a.format));
+  const bool identical = identical_members(models);
+  double lo = INFINITY, hi = -INFINITY;
+  for (const auto& m : members) {
+    if (!m["best_loss"].is_number()) continue;
+    lo = std::min(lo, m["best_loss"].get<double>());
+    hi = std::max(hi, m["best_loss"].get<double>());
+  }
+  if (models.size() > 1) {
+    ctx.log(identical ? std::string("warning: ") + kIdenticalMembers
+                      : "members' loss from " + fixed(lo, 6) + " to " + fixed(hi, 6));
+  }
   if (a.json) {
     nlohmann::json j = {{"model", a.out},
                         {"ensemble", models.size()},
+                        {"identical_members", identical},
                         {"parameters", models.front().network().parameter_count()},
                         {"members", members}};
     if (recipe.selected()) j["recipe"] = an::recipe_choice_json(recipe);
@@ -585,12 +650,14 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
       for (const auto& m : members)
         list.push_back(nlohmann::json::parse(an::report_to_json(m))["outputs"]);
       j["members"] = list;
+      j["identical_members"] = identical_members(models);
     }
     print_json(j);
   } else {
     if (models.size() > 1) {
       std::cout << "network: the mean of " << models.size() << " models (baselines from "
                 << a.models.front() << ")\n";
+      if (identical_members(models)) std::cout << "note: " << kIdenticalMembers << '\n';
     }
     print_eval_text(report);
     if (a.trainer_loss) {
@@ -863,9 +930,14 @@ void show_one_model(const std::string& path, const an::ModelFile& model) {
               << " (the other outputs from the layers' random draw; train --linear-outputs)\n";
   }
   if (j["recipe"].is_object() && j["recipe"].value("selected", false)) {
-    std::cout << "  recipe " << j["recipe"].value("chosen", std::string("?")) << ", chosen by "
-              << j["recipe"].value("folds", 0) << "-fold cross-validation (held-out error "
-              << recipe_scores_text(j["recipe"]) << ")\n";
+    std::cout << "  chosen by cross-validation: " << choice_text(j["recipe"]) << "\n";
+    for (const auto& [name, score] : j["recipe"]["scores"].items()) {
+      std::string folds;
+      for (const auto& e : score["folds"])
+        folds.append(folds.empty() ? "" : " ")
+            .append(e.is_number() ? fixed(e.get<double>(), 6) : "-");
+      std::cout << "    " << name << " per fold: " << folds << '\n';
+    }
   }
   int index = 0;
   bool in_bypass = false;

@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "anemone/analysis/pipeline.hpp"
 #include "anemone/schema/error.hpp"
@@ -152,13 +155,158 @@ TEST_CASE("--recipe auto chooses only when the command leaves the model to it",
     INFO(name);
     CHECK_FALSE(recipe_is_auto(with(kSiso, name, "1")));
   }
-  // Nothing is trained when the command chose.
+  // Nothing is trained when the command chose the recipe and the start.
   const Matrix u = held_steps(200, 20, 3);
-  const RecipeChoice given =
-      choose_recipe(with(kSiso, "hidden", "4"), siso(u, linear_system(u, 4), 0.25));
-  CHECK(given.scores.empty());
-  CHECK(given.recipe == "linear");
-  CHECK(given.options == with(kSiso, "hidden", "4"));
+  for (const auto& [name, value] :
+       std::vector<std::pair<std::string, std::string>>{{"init", "linear"},
+                                                        {"init", "random"},
+                                                        {"linear-outputs", "all"},
+                                                        {"recipe", "linear"},
+                                                        {"recipe", "layers"},
+                                                        {"layer-poles", "random"},
+                                                        {"initial-state", "zero"},
+                                                        {"trainer", "batch"}}) {
+    INFO(name << " " << value);
+    const TrainOptionValues options = with(with(kSiso, "hidden", "4"), name, value);
+    CHECK_FALSE(start_is_auto(options));
+    const RecipeChoice given = choose_recipe(options, siso(u, linear_system(u, 4), 0.25));
+    CHECK(given.scores.empty());
+    CHECK(given.kind.empty());
+    CHECK(given.options == options);
+  }
+  CHECK(start_is_auto(with(kSiso, "hidden", "4")));
+  CHECK(start_is_auto(with(kSiso, "horizon", "5")));
+  CHECK(start_is_auto(with(kSiso, "recipe", "auto")));
+}
+
+namespace {
+
+// `n` segments of `samples` each, segment s of mission missions[s].
+SequenceSet segments(const std::vector<std::string>& missions, Index samples) {
+  SequenceSet set = siso(Matrix(0, 1), Matrix(0, 1), 1.0);
+  set.inputs.clear();
+  set.outputs.clear();
+  set.start_s.clear();
+  set.mission.clear();
+  for (std::size_t s = 0; s < missions.size(); ++s) {
+    const Matrix u = held_steps(samples, 10, s + 1);
+    set.inputs.push_back(u);
+    set.outputs.push_back(linear_system(u, s + 1));
+    set.start_s.push_back(1000.0 * static_cast<double>(s));
+    set.mission.push_back(missions[s]);
+  }
+  return set;
+}
+
+// Every segment of `data` is scored in exactly one fold and trained on in every other one.
+void check_partition(const SequenceSet& data, const ChoiceFolds& folds) {
+  Index tested = 0;
+  for (int f = 0; f < folds.folds(); ++f) {
+    CHECK(folds.train[f].samples() + folds.test[f].samples() == data.samples());
+    for (const auto& mask : folds.held[f]) CHECK(mask.all());
+    tested += folds.test[f].samples();
+  }
+  CHECK(tested == data.samples());
+}
+
+}  // namespace
+
+TEST_CASE("the choices' folds are whole recordings: missions, else segments, else blocks",
+          "[analysis][recipe]") {
+  // Two missions, one of them in two segments: leave one mission out.
+  const SequenceSet two = segments({"a", "b", "b"}, 100);
+  const ChoiceFolds by_mission = choice_folds(two);
+  CHECK(by_mission.kind == "mission");
+  REQUIRE(by_mission.folds() == 2);
+  CHECK(by_mission.held_out[0] == std::vector<std::string>{"a"});
+  CHECK(by_mission.held_out[1] == std::vector<std::string>{"b"});
+  CHECK(by_mission.test[0].segments() == 1);
+  CHECK(by_mission.train[0].mission == std::vector<std::string>{"b", "b"});
+  CHECK(by_mission.test[1].mission == std::vector<std::string>{"b", "b"});
+  check_partition(two, by_mission);
+
+  // One mission in three segments: leave one segment out.
+  const SequenceSet three = segments({"a", "a", "a"}, 100);
+  const ChoiceFolds by_segment = choice_folds(three);
+  CHECK(by_segment.kind == "segment");
+  REQUIRE(by_segment.folds() == 3);
+  CHECK(by_segment.held_out[1] == std::vector<std::string>{"a#2"});
+  CHECK(by_segment.test[1].start_s == std::vector<double>{1000.0});
+  check_partition(three, by_segment);
+
+  // Seven missions: five folds of whole missions, neighbours together.
+  const SequenceSet seven = segments({"m1", "m2", "m3", "m4", "m5", "m6", "m7"}, 60);
+  const ChoiceFolds five = choice_folds(seven);
+  CHECK(five.kind == "mission");
+  REQUIRE(five.folds() == kMaxGroupFolds);
+  std::size_t held = 0;
+  for (int f = 0; f < five.folds(); ++f) {
+    CHECK_FALSE(five.held_out[f].empty());
+    held += five.held_out[f].size();
+    for (const auto& m : five.test[f].mission) {
+      CHECK(std::find(five.train[f].mission.begin(), five.train[f].mission.end(), m) ==
+            five.train[f].mission.end());
+    }
+  }
+  CHECK(held == 7);
+  check_partition(seven, five);
+
+  // One segment: consecutive blocks, each scored on its own samples of the whole sequence.
+  const SequenceSet one = segments({"a"}, 300);
+  const ChoiceFolds blocks = choice_folds(one);
+  CHECK(blocks.kind == "block");
+  REQUIRE(blocks.folds() == kRecipeFolds);
+  Index scored = 0;
+  for (int f = 0; f < blocks.folds(); ++f) {
+    REQUIRE(blocks.held[f].size() == 1);
+    scored += blocks.held[f][0].count();
+    CHECK(blocks.train[f].samples() + blocks.held[f][0].count() == 300);
+  }
+  CHECK(scored == 300);
+}
+
+TEST_CASE("with an architecture or a horizon, each output's start is chosen on the folds",
+          "[analysis][recipe]") {
+  // Two outputs, three missions: leave one mission out, the linear start against the layers.
+  SequenceSet data = segments({"a", "b", "c"}, 400);
+  data.output_channels = {{"y", "", false}, {"z", "", false}};
+  for (auto& y : data.outputs) {
+    Matrix two(y.rows(), 2);
+    two.col(0) = y.col(0);
+    two.col(1) = y.col(0).array().tanh();
+    y = two;
+  }
+  TrainOptionValues options = with(with(kSiso, "outputs", "y,z"), "hidden", "4");
+  options["epochs"] = "20";
+  options["rate"] = "1";
+  const RecipeChoice choice = choose_recipe(options, data);
+  CHECK(choice.kind == "start");
+  CHECK(choice.fold_kind == "mission");
+  REQUIRE(choice.scores.size() == 2);
+  CHECK(choice.scores[0].recipe == "linear");
+  CHECK(choice.scores[1].recipe == "layers");
+  std::vector<std::string> linear;
+  for (std::size_t c = 0; c < 2; ++c) {
+    for (const auto& s : choice.scores) {
+      REQUIRE(s.folds.size() == 3);
+      REQUIRE(s.outputs.size() == 2);
+      CHECK(std::isfinite(s.outputs[c]));
+    }
+    if (!(choice.scores[1].outputs[c] < choice.scores[0].outputs[c]))
+      linear.push_back(choice.output_names[c]);
+  }
+  const std::string expected = linear.size() == 2 ? "all"
+                               : linear.empty()   ? "none"
+                                                  : join_option_list(linear);
+  CHECK(choice.linear_outputs == expected);
+  CHECK(choice.options.at("linear-outputs") == expected);
+  CHECK_FALSE(choice.options.contains("recipe"));
+  // Seeded: the same data and options choose the same, with any number of threads.
+  const RecipeChoice again = choose_recipe(options, data, {}, 2);
+  CHECK(again.linear_outputs == choice.linear_outputs);
+  CHECK(again.scores[1].mean == choice.scores[1].mean);
+  // The chosen options train.
+  CHECK_NOTHROW(make_train_job(choice.options));
 }
 
 TEST_CASE("--max-steps caps the optimizer steps whatever --epochs says", "[analysis][recipe]") {

@@ -74,7 +74,9 @@ TEST_CASE("train with its defaults chooses a recipe by cross-validation and reco
   REQUIRE(show.exit_code == 0);
   CHECK(nlohmann::json::parse(show.out)["recipe"] == recipe);
   show = run_anemone({"model", "show", model});
-  CHECK_THAT(show.out, Catch::Contains("recipe " + chosen + ", chosen by 3-fold"));
+  CHECK_THAT(show.out, Catch::Contains("chosen by cross-validation: recipe " + chosen) &&
+                           Catch::Contains("3 folds by block") &&
+                           Catch::Contains("deep per fold: "));
   const std::string layers =
       nlohmann::json::parse(run_anemone({"model", "show", model, "--json"}).out)["layers_spec"];
   if (chosen == "deep") {
@@ -88,16 +90,29 @@ TEST_CASE("a recipe is not chosen when the command gives the model or a horizon"
           "[cli][model][recipe]") {
   auto& f = fixture();
   const std::string model = (f.dir / "given.model").string();
+  // The recipe and the start given: nothing is chosen.
   for (const std::vector<std::string>& extra : {std::vector<std::string>{"--recipe", "linear"},
                                                 {"--recipe", "layers"},
-                                                {"--hidden", "4"},
-                                                {"--horizon", "5"},
-                                                {"--epochs", "5"}}) {
-    INFO(extra[0]);
+                                                {"--hidden", "4", "--init", "linear"},
+                                                {"--horizon", "5", "--linear-outputs", "all"},
+                                                {"--epochs", "5", "--init", "random"}}) {
+    INFO(extra[0] << " " << extra[1]);
     auto r = f.train(model, extra);
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
     CHECK_FALSE(nlohmann::json::parse(r.out).contains("recipe"));
+  }
+  // The model or a horizon given, the start not: each output's start is chosen instead.
+  for (const std::vector<std::string>& extra :
+       {std::vector<std::string>{"--hidden", "4"}, {"--horizon", "5"}, {"--epochs", "5"}}) {
+    INFO(extra[0]);
+    auto r = f.train(model, extra);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const auto j = nlohmann::json::parse(r.out);
+    REQUIRE(j.contains("recipe"));
+    CHECK(j["recipe"]["choice"] == "start");
+    CHECK(j["recipe"]["scores"].size() == 2);
   }
   // --recipe deep: its network, options beside it winning; --hidden beside it refused.
   auto r = f.train(model, {"--recipe", "deep", "--epochs", "5"});
@@ -166,4 +181,91 @@ TEST_CASE(
   CHECK(r.exit_code == 1);
   CHECK_THAT(r.err, Catch::Contains("--seeds trains an ensemble afresh"));
   CHECK_FALSE(std::filesystem::exists(f.dir / "refused.model"));
+}
+
+TEST_CASE("train chooses each output's start leaving one mission out and model show repeats it",
+          "[cli][model][recipe]") {
+  auto& f = fixture();
+  // A second mission of the same system: the folds are the two missions.
+  REQUIRE(run_anemone({"--db", f.db, "simulate", "--plan", "approach", "--mission", "m2", "--seed",
+                       "4", "--duration", "40"})
+              .exit_code == 0);
+  const std::string model = (f.dir / "start.model").string();
+  auto r = run_anemone({"--db",
+                        f.db,
+                        "train",
+                        "--mission",
+                        "m",
+                        "--mission",
+                        "m2",
+                        "--inputs",
+                        "tau_x,tau_z,tau_N",
+                        "--outputs",
+                        "depth,heading",
+                        "--rate",
+                        "10",
+                        "--horizon",
+                        "2",
+                        "--hidden",
+                        "4",
+                        "--epochs",
+                        "10",
+                        "--out",
+                        model,
+                        "--json"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.err, Catch::Contains("choosing each output's start") &&
+                        Catch::Contains("leave one mission out") &&
+                        Catch::Contains("start linear, fold 2/2: held-out error") &&
+                        Catch::Contains("(mission m2 held out)") &&
+                        Catch::Contains("start layers, fold 1/2"));
+  const auto recipe = nlohmann::json::parse(r.out)["recipe"];
+  CHECK(recipe["choice"] == "start");
+  CHECK(recipe["fold_kind"] == "mission");
+  CHECK(recipe["folds"] == 2);
+  // The rule: an output keeps the linear start unless the layers' held-out error is lower.
+  std::vector<std::string> linear;
+  for (const char* output : {"depth", "heading"}) {
+    const double a = recipe["scores"]["linear"]["outputs"][output];
+    const double b = recipe["scores"]["layers"]["outputs"][output];
+    if (!(b < a)) linear.emplace_back(output);
+  }
+  const std::string expected = linear.size() == 2 ? "all"
+                               : linear.empty()   ? "none"
+                                                  : linear.front();
+  CHECK(recipe["linear_outputs"] == expected);
+  auto show = run_anemone({"model", "show", model});
+  REQUIRE(show.exit_code == 0);
+  CHECK_THAT(
+      show.out,
+      Catch::Contains("chosen by cross-validation: start (--linear-outputs " + expected + ")") &&
+          Catch::Contains("2 folds by mission") && Catch::Contains("layers per fold: "));
+  // A warm start from it keeps the chosen start and chooses nothing.
+  const std::string warm = (f.dir / "warm.model").string();
+  r = run_anemone({"--db",
+                   f.db,
+                   "train",
+                   "--mission",
+                   "m",
+                   "--mission",
+                   "m2",
+                   "--inputs",
+                   "tau_x,tau_z,tau_N",
+                   "--outputs",
+                   "depth,heading",
+                   "--rate",
+                   "10",
+                   "--horizon",
+                   "2",
+                   "--warm-start",
+                   model,
+                   "--epochs",
+                   "2",
+                   "--out",
+                   warm,
+                   "--json"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_FALSE(nlohmann::json::parse(r.out).contains("recipe"));
 }

@@ -221,36 +221,68 @@ struct TrainCallbacks {
 TrainSummary fit_model(ModelFile& model, const SequenceSet& data,
                        const TrainCallbacks& callbacks = {});
 
+// ---- Choices by cross-validation that matches deployment (docs/engine.md, "Choices") ----
+//
+// The folds every choice of train is scored on: whole recordings when the data hold several.
+// Leave one mission out when `data` holds at least 2 missions, else one segment out when it holds
+// at least 2 segments, else kRecipeFolds consecutive blocks of the samples (counted over the
+// segments in order). With more than kMaxGroupFolds groups, kMaxGroupFolds folds of whole groups
+// (group g of G in fold g * K / G: neighbours together).
+constexpr int kMaxGroupFolds = 5;
+struct ChoiceFolds {
+  std::string kind;                                // "mission", "segment" or "block"
+  std::vector<SequenceSet> train;                  // per fold: what the fold trains on
+  std::vector<SequenceSet> test;                   // per fold: the segments it is scored on
+  std::vector<std::vector<SampleMask>> held;       // per fold and test segment: scored samples
+  std::vector<std::vector<std::string>> held_out;  // per fold: the missions (or segments) held
+  int folds() const { return static_cast<int>(train.size()); }
+};
+ChoiceFolds choice_folds(const SequenceSet& data);
+
+// Whether `given` leaves the start of each output to choose_recipe() (when the recipe is not
+// chosen): no --init, --linear-outputs, --layer-poles, --initial-state, --trainer or --recipe
+// other than auto.
+bool start_is_auto(const TrainOptionValues& given);
+
 // What choose_recipe() chose and why.
 struct RecipeChoice {
-  TrainOptionValues options;  // `given`, with "recipe" set to the chosen one when it chose
+  TrainOptionValues options;  // `given`, with what it chose set ("recipe", "linear-outputs")
   std::string recipe;         // one of kRecipes
-  // Per recipe of kRecipes, in that order: its held-out errors, one per fold, and their mean.
-  // Empty when nothing was chosen (recipe_is_auto() false).
+  // "recipe" (linear, poles or deep, free run without an architecture), "start" (per output: the
+  // linear start or the layers alone), or empty (nothing chosen).
+  std::string kind;
+  std::string linear_outputs;  // kind "start": the chosen --linear-outputs (all, none, names)
+  std::string fold_kind;       // ChoiceFolds::kind
+  // Per candidate (kRecipes, or kind "start": linear and layers), in that order: its held-out
+  // errors, one per fold, their mean, and per output channel the mean over the folds.
   struct Score {
     std::string recipe;
     std::vector<double> folds;
     double mean = 0.0;
+    std::vector<double> outputs;
   };
   std::vector<Score> scores;
+  std::vector<std::string> output_names;
   bool interrupted = false;  // a callback stopped it: `options` is not chosen
-  bool selected() const { return !scores.empty(); }  // the folds ran (recipe_is_auto())
-  // Some recipe could not train on some fold (too little data: no window longer than the
+  bool selected() const { return !scores.empty(); }  // the folds ran
+  // Some candidate could not train on some fold (too little data: no window longer than the
   // warm-up, or an error): nothing to compare, so linear, as the options' defaults.
   bool undecided = false;
   double seconds = 0.0;
 };
 
-// --recipe auto: when recipe_is_auto(given), trains every recipe on kRecipeFolds folds of
-// `data` (consecutive blocks of the samples counted over the segments in order; each fold's
-// model trained, normalized and started exactly as `train` would on the other blocks) and
-// scores each on its held-out block as `eval` would (free run from the model's initial state
-// with eval's default warm-up, anchored windows of the given --horizon): the mean over the
-// output channels of (RMSE / the channel's standard deviation over `data`)^2, averaged over the
-// folds. The lowest mean wins; a tie keeps the earlier of kRecipes (linear first). When a recipe
-// cannot train on a fold (too little data), linear (`undecided`). Otherwise
+// The choices of train, scored on choice_folds(data): each candidate's model trained,
+// normalized and started exactly as `train` would on a fold's training part, and scored on its
+// held-out part as `eval` would (free run from the model's initial state with eval's default
+// warm-up, anchored windows of the given --horizon): per output channel (RMSE / the channel's
+// standard deviation over `data`)^2, their mean over the channels, averaged over the folds.
+// - recipe_is_auto(given): of kRecipes the lowest mean wins; a tie keeps the earlier (linear).
+// - otherwise, start_is_auto(given): the linear start and the layers alone (--recipe layers) are
+//   trained on every fold; each output keeps the linear start unless the layers' mean error on it
+//   is lower (--linear-outputs all, none or the channels that keep it).
+// When a candidate cannot train on a fold (too little data), linear (`undecided`). Otherwise
 // returns `given` unchanged. Every choice is seeded (--seed): the same data and options choose the
-// same recipe, with any number of `threads`.
+// same, with any number of `threads`.
 RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& data,
                            const TrainCallbacks& callbacks = {}, int threads = 1);
 nlohmann::json recipe_choice_json(const RecipeChoice& choice);
