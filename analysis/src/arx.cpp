@@ -266,4 +266,41 @@ Eigen::MatrixXd simulate_arx(const ArxModel& model, const Eigen::MatrixXd& input
   return y;
 }
 
+Eigen::MatrixXd predict_arx_windows(const ArxModel& model, const Eigen::MatrixXd& inputs,
+                                    const Eigen::MatrixXd& measured, std::int64_t h) {
+  if (h <= 0) return simulate_arx(model, inputs, measured);
+  const Eigen::Index n = measured.rows();
+  Eigen::MatrixXd y(n, measured.cols());
+  for (Eigen::Index c = 0; c < measured.cols(); ++c) {
+    const ArxChannel& ch = model.channels[static_cast<std::size_t>(c)];
+    const Eigen::Index n0 = std::min(n, history(ch.orders));
+    Eigen::VectorXd theta(parameter_count(ch.orders, inputs.cols()));
+    theta.head(ch.orders.na) = ch.a;
+    for (Eigen::Index j = 0; j < inputs.cols(); ++j) {
+      theta.segment(ch.orders.na + j * ch.orders.nb, ch.orders.nb) = ch.b.row(j).transpose();
+    }
+    theta(theta.size() - 1) = ch.c;
+    Eigen::VectorXd phi(theta.size());
+    Eigen::VectorXd sim = measured.col(c);  // the measured past; each window overwrites its own
+    for (Eigen::Index k0 = 0; k0 < n; k0 += h) {
+      const Eigen::Index end = std::min<Eigen::Index>(n, k0 + h);
+      // The window's past is measured: restore what the previous window predicted over it.
+      sim.segment(std::max<Eigen::Index>(0, k0 - h), k0 - std::max<Eigen::Index>(0, k0 - h)) =
+          measured.col(c).segment(std::max<Eigen::Index>(0, k0 - h),
+                                  k0 - std::max<Eigen::Index>(0, k0 - h));
+      y(k0, c) = measured(k0, c);
+      for (Eigen::Index k = k0 + 1; k < end; ++k) {
+        if (k < n0) {
+          y(k, c) = measured(k, c);  // initial conditions, as simulate_arx
+          continue;
+        }
+        regressor(sim, inputs, k, ch.orders, phi.data());
+        sim(k) = phi.dot(theta);
+        y(k, c) = sim(k);
+      }
+    }
+  }
+  return y;
+}
+
 }  // namespace anemone::analysis

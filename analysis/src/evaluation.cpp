@@ -5,6 +5,7 @@
 #include <cmath>
 #include <ostream>
 
+#include "anemone/analysis/arx.hpp"
 #include "anemone/logger/dataset.hpp"
 #include "anemone/logger/export.hpp"
 #include "anemone/schema/error.hpp"
@@ -73,6 +74,20 @@ std::int64_t ProtocolOptions::horizon_samples() const {
 
 std::int64_t ProtocolOptions::warmup_samples() const { return to_samples(warmup_s, rate_hz); }
 
+std::int64_t ProtocolOptions::past_samples() const {
+  return past_s > 0.0 ? to_samples(past_s, rate_hz) : horizon_samples();
+}
+
+Predictor parse_predictor(std::string_view text) {
+  if (text == "anchor") return Predictor::Anchor;
+  if (text == "disturbance") return Predictor::Disturbance;
+  throw Error("unknown predictor '" + std::string(text) + "': expected anchor or disturbance");
+}
+
+std::string to_string(Predictor predictor) {
+  return predictor == Predictor::Disturbance ? "disturbance" : "anchor";
+}
+
 std::vector<HorizonWindow> make_windows(std::int64_t samples, std::int64_t horizon_samples) {
   std::vector<HorizonWindow> windows;
   if (samples <= 0) return windows;
@@ -97,6 +112,39 @@ Eigen::MatrixXd anchor(const Eigen::MatrixXd& measured, const Eigen::MatrixXd& m
   return reported;
 }
 
+Eigen::MatrixXd anchor_with_disturbance(const Eigen::MatrixXd& measured,
+                                        const Eigen::MatrixXd& model, std::int64_t horizon_samples,
+                                        std::int64_t past_samples, Eigen::MatrixXd* rate) {
+  Eigen::MatrixXd reported = anchor(measured, model, horizon_samples);
+  if (rate) rate->setZero(model.rows(), model.cols());
+  if (horizon_samples <= 0) return reported;
+  for (const HorizonWindow& w : make_windows(model.rows(), horizon_samples)) {
+    const Eigen::Index k0 = w.begin;
+    const Eigen::Index first = std::max<Eigen::Index>(0, k0 - past_samples);
+    for (Eigen::Index c = 0; c < model.cols(); ++c) {
+      // Least squares of e(j) = a + b (j - k0) over the finite past samples j = first .. k0.
+      double n = 0, st = 0, se = 0, stt = 0, ste = 0;
+      for (Eigen::Index j = first; j <= k0; ++j) {
+        const double e = measured(j, c) - model(j, c);
+        if (!std::isfinite(e)) continue;
+        const double t = static_cast<double>(j - k0);
+        n += 1;
+        st += t;
+        se += e;
+        stt += t * t;
+        ste += t * e;
+      }
+      const double den = n * stt - st * st;
+      const double b = n >= 2 && den > 0 ? (n * ste - st * se) / den : 0.0;
+      for (Eigen::Index k = k0; k < w.end; ++k) {
+        reported(k, c) += b * static_cast<double>(k - k0);
+        if (rate) (*rate)(k, c) = b;
+      }
+    }
+  }
+  return reported;
+}
+
 SampleMask evaluated_mask(std::int64_t samples, std::int64_t warmup_samples) {
   SampleMask mask = SampleMask::Constant(samples, true);
   mask.head(std::min(samples, std::max<std::int64_t>(0, warmup_samples))).setConstant(false);
@@ -112,7 +160,14 @@ ProtocolOutput apply_protocol(const std::vector<Eigen::MatrixXd>& measured,
   const std::int64_t w = options.warmup_samples();
   ProtocolOutput out;
   for (std::size_t s = 0; s < measured.size(); ++s) {
-    out.reported.push_back(anchor(measured[s], model_free_run[s], h));
+    if (anchored && options.disturbance()) {
+      Eigen::MatrixXd rate;
+      out.reported.push_back(anchor_with_disturbance(measured[s], model_free_run[s], h,
+                                                     options.past_samples(), &rate));
+      out.disturbance.push_back(rate * options.rate_hz);
+    } else {
+      out.reported.push_back(anchor(measured[s], model_free_run[s], h));
+    }
     out.evaluated.push_back(evaluated_mask(measured[s].rows(), w));
     out.windows += static_cast<std::int64_t>(
         make_windows(measured[s].rows(), options.horizon_samples()).size());
@@ -134,9 +189,13 @@ void write_predictions_csv(std::ostream& out, const std::vector<std::string>& ou
                 std::to_string(segment_start_s.size()) + " start times, " +
                 std::to_string(protocol.reported.size()) + " reported segments");
   }
+  const bool disturbance = !protocol.disturbance.empty();
+  if (disturbance && protocol.disturbance.size() != n)
+    throw Error("predictions CSV: the disturbance does not match the segments");
   out << "segment,time_s,warmup";
   for (const std::string& name : output_names) {
     out << ',' << logger::csv_field(name) << ',' << logger::csv_field(name + "_model");
+    if (disturbance) out << ',' << logger::csv_field(name + "_disturbance");
   }
   out << '\n';
   for (std::size_t s = 0; s < n; ++s) {
@@ -154,6 +213,7 @@ void write_predictions_csv(std::ostream& out, const std::vector<std::string>& ou
           << (protocol.evaluated[s](k) ? '0' : '1');
       for (Eigen::Index c = 0; c < y.cols(); ++c) {
         out << ',' << format_double(y(k, c)) << ',' << format_double(rep(k, c));
+        if (disturbance) out << ',' << format_double(protocol.disturbance[s](k, c));
       }
       out << '\n';
     }
@@ -193,6 +253,10 @@ EvaluationReport evaluate(const EvaluationInput& input, const BaselineModels& ba
   report.rate_hz = protocol.rate_hz;
   report.horizon_s = protocol.horizon_s;
   report.warmup_s = protocol.warmup_s;
+  report.predictor = protocol.disturbance() ? Predictor::Disturbance : Predictor::Anchor;
+  report.past_s = protocol.disturbance()
+                      ? static_cast<double>(protocol.past_samples()) / protocol.rate_hz
+                      : 0.0;
   report.horizon_samples = protocol.horizon_samples();
   report.warmup_samples = protocol.warmup_samples();
   report.segments = static_cast<std::int64_t>(input.measured.size());
@@ -213,8 +277,19 @@ EvaluationReport evaluate(const EvaluationInput& input, const BaselineModels& ba
     }
   }
 
+  // The baselines stay themselves under the disturbance predictor: hold holds, and ARX is its
+  // own k-step predictor from the measured outputs.
+  ProtocolOptions baseline_protocol = protocol;
+  baseline_protocol.predictor = Predictor::Anchor;
   for (BaselineRun& run : run_baselines(baselines, input.inputs, input.measured)) {
-    const ProtocolOutput out = apply_protocol(input.measured, run.free_run, protocol, run.anchored);
+    ProtocolOutput out =
+        apply_protocol(input.measured, run.free_run, baseline_protocol, run.anchored);
+    if (run.name == kArxBaseline && protocol.disturbance()) {
+      for (std::size_t s = 0; s < input.measured.size(); ++s) {
+        out.reported[s] = predict_arx_windows(*baselines.arx, input.inputs[s], input.measured[s],
+                                              protocol.horizon_samples());
+      }
+    }
     BaselineReport b;
     b.name = run.name;
     b.anchored = run.anchored;

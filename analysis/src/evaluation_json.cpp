@@ -34,6 +34,8 @@ std::string report_to_json(const EvaluationReport& r, int indent) {
   json doc;
   doc["horizon_s"] = number(r.horizon_s);  // null: infinite horizon (pure simulation)
   doc["warmup_s"] = number(r.warmup_s);
+  doc["predictor"] = to_string(r.predictor);
+  if (r.predictor == Predictor::Disturbance) doc["past_s"] = number(r.past_s);
   doc["rate_hz"] = number(r.rate_hz);
   doc["horizon_samples"] = r.horizon_samples;
   doc["warmup_samples"] = r.warmup_samples;
@@ -93,6 +95,10 @@ std::string report_to_json(const EvaluationReport& r, int indent) {
            {"anchoring",
             "window from k0: y_rep(k) = y_model(k) - y_model(k0) + y(k0); none for "
             "an infinite horizon and for training_mean"},
+           {"disturbance",
+            "predictor disturbance: y_rep(k) = y_model(k) - y_model(k0) + y(k0) + b (k - k0), b "
+            "the least-squares slope of y - y_model over the past round(past_s * rate_hz) "
+            "samples up to k0; arx: its k-step predictor from the measured past; hold unchanged"},
            {"warmup", "the first round(warmup_s * rate_hz) samples of each segment are excluded"},
            {"residuals",
             "rho(tau) of r = y - y_rep, means removed, pairs within a segment, "

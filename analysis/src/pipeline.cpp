@@ -1371,7 +1371,8 @@ double parse_horizon(std::string_view text) {
 
 EvaluationReport evaluate_output(const ModelFile& first_model, const SequenceSet& data,
                                  const std::vector<Matrix>& output, double horizon_s,
-                                 std::optional<double> warmup_s, bool residual_tests) {
+                                 std::optional<double> warmup_s, bool residual_tests,
+                                 Predictor predictor, double past_s) {
   EvaluationInput input;
   for (const auto& c : data.output_channels) input.outputs.push_back({c.name, c.unit, c.is_angle});
   for (const auto& c : data.input_channels) input.input_names.push_back(c.name);
@@ -1382,6 +1383,8 @@ EvaluationReport evaluate_output(const ModelFile& first_model, const SequenceSet
   options.protocol.rate_hz = data.rate_hz;
   options.protocol.horizon_s = horizon_s;
   options.protocol.warmup_s = warmup_s.value_or(default_warmup_s(data.rate_hz));
+  options.protocol.predictor = predictor;
+  options.protocol.past_s = past_s;
   options.residual_tests = residual_tests;
   EvaluationReport report = evaluate(input, first_model.baselines(), options);
   if (report.samples < 2) {

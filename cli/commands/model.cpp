@@ -504,6 +504,8 @@ struct EvalArgs {
   std::string mode = "simulation";
   std::string horizon = "inf";
   std::optional<double> warmup;
+  std::string predictor = "anchor";
+  double past = 0.0;
   bool json = false;
   std::string predictions;
   double online_lr = an::OnlineOptions{}.eta;
@@ -611,15 +613,21 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
   for (const auto& m : models)
     outputs.push_back(an::model_output({m}, data, mode, online, a.warmup));
   const double horizon_s = an::parse_horizon(a.horizon);
+  const an::Predictor predictor = an::parse_predictor(a.predictor);
+  if (!(a.past >= 0.0) || !std::isfinite(a.past)) throw Error("--past must be >= 0 seconds");
+  if (predictor == an::Predictor::Disturbance && !std::isfinite(horizon_s)) {
+    throw Error("--predictor disturbance predicts windows: give a finite --horizon");
+  }
   std::vector<an::EvaluationReport> members;
   if (models.size() > 1) {
     for (std::size_t i = 0; i < models.size(); ++i) {
-      members.push_back(an::evaluate_output(models[i], data, outputs[i], horizon_s, a.warmup));
+      members.push_back(an::evaluate_output(models[i], data, outputs[i], horizon_s, a.warmup, true,
+                                            predictor, a.past));
     }
   }
   const std::vector<an::Matrix> predicted = an::ensemble_mean(std::move(outputs));
   const an::EvaluationReport report =
-      an::evaluate_output(model, data, predicted, horizon_s, a.warmup);
+      an::evaluate_output(model, data, predicted, horizon_s, a.warmup, true, predictor, a.past);
   const nlohmann::json trainer_loss =
       a.trainer_loss ? trainer_loss_json(model, data) : nlohmann::json();
 
@@ -628,6 +636,8 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
     protocol.rate_hz = data.rate_hz;
     protocol.horizon_s = horizon_s;
     protocol.warmup_s = report.warmup_s;
+    protocol.predictor = predictor;
+    protocol.past_s = a.past;
     auto applied = an::apply_protocol(data.outputs, predicted, protocol);
     std::vector<std::string> names;
     for (const auto& c : data.output_channels) names.push_back(c.name);
@@ -1053,13 +1063,23 @@ void register_model_commands(CLI::App& app, Context& ctx) {
   eval->add_option("--warmup", e.warmup,
                    "Seconds at the start of each segment excluded from every metric (default: 5 "
                    "grid samples)");
+  eval->add_option("--predictor", e.predictor,
+                   "anchor: each window is the free run anchored at its measured start; "
+                   "disturbance: also the model's error rate over the past --past seconds, "
+                   "fitted by least squares, held over the window (offset-free, as MPC uses a "
+                   "model; ARX then predicts from the measured past; docs/evaluation.md)")
+      ->check(CLI::IsMember({"anchor", "disturbance"}));
+  eval->add_option("--past", e.past,
+                   "--predictor disturbance: seconds of measured past fitted at each window "
+                   "start (default 0: the horizon)");
   eval->add_flag("--json", e.json, "Print one JSON document");
   eval->add_flag("--trainer-loss", e.trainer_loss,
                  "Also the batch trainer's loss on this data, split as the trainer splits its "
                  "training data: the validation tail (what the kept epoch is chosen on) and the "
                  "training windows, in the model's normalization");
   eval->add_option("--export-predictions", e.predictions,
-                   "CSV: segment,time_s,warmup,<channel>,<channel>_model per sample");
+                   "CSV: segment,time_s,warmup,<channel>,<channel>_model per sample (and "
+                   "<channel>_disturbance with --predictor disturbance)");
   eval->callback([&ctx] { run_eval(ctx, e); });
 
   // predict

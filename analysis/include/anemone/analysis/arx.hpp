@@ -114,6 +114,13 @@ double max_pole_modulus(const Eigen::VectorXd& a);
 Eigen::MatrixXd simulate_arx(const ArxModel& model, const Eigen::MatrixXd& inputs,
                              const Eigen::MatrixXd& measured);
 
+// The k-step predictor over one segment: in every window [k0, k0 + h) of make_windows() the
+// recursion starts from the measured outputs up to k0 (y_rep(k0) = y(k0)) and runs on its own
+// predictions after it; the first history samples are the measured values, as in
+// simulate_arx(). h <= 0: simulate_arx().
+Eigen::MatrixXd predict_arx_windows(const ArxModel& model, const Eigen::MatrixXd& inputs,
+                                    const Eigen::MatrixXd& measured, std::int64_t h);
+
 // "na=2 nb=1 nk=1" for logs and reports.
 std::string describe(const ArxOrders& orders);
 

@@ -14,6 +14,15 @@
 //                 window starting at k0 the reported output is
 //                     y_rep(k) = y_model(k) - y_model(k0) + y(k0)          (additive anchoring)
 //                 for every model, ARX included (so y_rep(k0) = y(k0): a zero error that counts).
+//   predictor   : anchor (the default) as above. disturbance (offset-free prediction, as MPC
+//                 uses a model): within the window at k0 > 0 the model's error over the past
+//                 p = round(past_s * rate) samples, e(j) = y(j) - y_model(j) for
+//                 j = max(0, k0 - p) .. k0, is fitted by least squares with a line a + b (j - k0),
+//                 and the window is predicted with that rate disturbance b held:
+//                     y_rep(k) = y_model(k) - y_model(k0) + y(k0) + b (k - k0)
+//                 (b = 0 with fewer than 2 past samples: the first window of a segment). ARX is
+//                 scored as its own k-step predictor from the measured outputs (its recursion
+//                 restarted at every window from the measured past), hold as before.
 //   warm-up W s : w = round(W * rate) first samples of each segment are excluded from every
 //                 metric and residual test; they still belong to windows (and are written to the
 //                 predictions CSV with warmup = 1).
@@ -27,6 +36,7 @@
 #include <iosfwd>
 #include <limits>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "anemone/analysis/baselines.hpp"
@@ -36,10 +46,18 @@ namespace anemone::analysis {
 
 inline constexpr double kInfiniteHorizon = std::numeric_limits<double>::infinity();
 
+// How a window is predicted from the model's free run (the protocol above).
+enum class Predictor { Anchor, Disturbance };
+// "anchor" or "disturbance"; Error naming both otherwise.
+Predictor parse_predictor(std::string_view text);
+std::string to_string(Predictor predictor);
+
 struct ProtocolOptions {
   double rate_hz = 0.0;                 // grid rate of the dataset, > 0
   double horizon_s = kInfiniteHorizon;  // > 0; kInfiniteHorizon: whole segments
   double warmup_s = 0.0;                // >= 0; the CLI documents its own default
+  Predictor predictor = Predictor::Anchor;
+  double past_s = 0.0;  // disturbance: the past fitted, seconds; 0: the horizon
   // Throws anemone::Error when rate_hz <= 0, horizon_s <= 0 or NaN, warmup_s < 0, or the
   // horizon rounds to zero samples.
   void validate() const;
@@ -48,6 +66,11 @@ struct ProtocolOptions {
   std::int64_t horizon_samples() const;
   // round(warmup_s * rate_hz).
   std::int64_t warmup_samples() const;
+  // The disturbance predictor's past in samples: round(past_s * rate_hz), the horizon's when
+  // past_s is 0.
+  std::int64_t past_samples() const;
+  // Whether windows are predicted with the disturbance (a finite horizon and that predictor).
+  bool disturbance() const { return predictor == Predictor::Disturbance && !infinite(); }
 };
 
 // A window of samples [begin, end) of one segment.
@@ -66,6 +89,13 @@ std::vector<HorizonWindow> make_windows(std::int64_t samples, std::int64_t horiz
 Eigen::MatrixXd anchor(const Eigen::MatrixXd& measured, const Eigen::MatrixXd& model,
                        std::int64_t horizon_samples);
 
+// The disturbance predictor's reported output of one segment (see the protocol above), and in
+// `rate` (when given) the estimated output-rate disturbance b of each sample's window, per
+// sample (units per sample).
+Eigen::MatrixXd anchor_with_disturbance(const Eigen::MatrixXd& measured,
+                                        const Eigen::MatrixXd& model, std::int64_t horizon_samples,
+                                        std::int64_t past_samples, Eigen::MatrixXd* rate = nullptr);
+
 // true for samples that count in metrics: every sample from index warmup_samples on.
 SampleMask evaluated_mask(std::int64_t samples, std::int64_t warmup_samples);
 
@@ -74,8 +104,11 @@ SampleMask evaluated_mask(std::int64_t samples, std::int64_t warmup_samples);
 struct ProtocolOutput {
   std::vector<Eigen::MatrixXd> reported;  // per segment, samples x outputs
   std::vector<SampleMask> evaluated;      // per segment
-  std::int64_t windows = 0;               // total over segments
-  std::int64_t evaluated_samples = 0;     // total over segments
+  // The disturbance predictor: per segment, samples x outputs, each sample's window's estimated
+  // output-rate disturbance in units per second (empty for the anchor predictor).
+  std::vector<Eigen::MatrixXd> disturbance;
+  std::int64_t windows = 0;            // total over segments
+  std::int64_t evaluated_samples = 0;  // total over segments
 };
 
 // Applies the protocol to every segment. anchored = false reports the free run as it is
@@ -87,6 +120,8 @@ ProtocolOutput apply_protocol(const std::vector<Eigen::MatrixXd>& measured,
 
 // Writes the predictions CSV of `eval --export-predictions`: a header
 //   segment,time_s,warmup,<name>,<name>_model,...   (one pair per output, in order)
+// and with the disturbance predictor a third column per output, <name>_disturbance (the
+// window's estimated rate disturbance, units per second),
 // then one row per sample of every segment, warm-up rows included (warmup = 1, excluded from
 // metrics), measured and reported values in physical units. segment is segment_ids[s] (the
 // dataset's segment index), time_s = logger::grid_time_s(segment_start_s[s], rate_hz, k) (the
@@ -137,6 +172,8 @@ struct EvaluationReport {
   double rate_hz = 0.0;
   double horizon_s = kInfiniteHorizon;  // kInfiniteHorizon for pure simulation
   double warmup_s = 0.0;
+  Predictor predictor = Predictor::Anchor;
+  double past_s = 0.0;               // the disturbance predictor's past in seconds (0 otherwise)
   std::int64_t horizon_samples = 0;  // 0: infinite
   std::int64_t warmup_samples = 0;
   std::int64_t segments = 0;

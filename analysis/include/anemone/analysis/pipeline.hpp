@@ -334,9 +334,11 @@ double parse_horizon(std::string_view text);
 // the first model. `warmup_s` left out is default_warmup_s().
 // `residual_tests` false skips the residual auto- and cross-correlations (the metrics and flags
 // are the same either way; a sweep trial stores metrics only).
+// `predictor` and `past_s` choose the window predictor (evaluation.hpp, ProtocolOptions).
 EvaluationReport evaluate_output(const ModelFile& first_model, const SequenceSet& data,
                                  const std::vector<Matrix>& output, double horizon_s,
                                  std::optional<double> warmup_s = std::nullopt,
-                                 bool residual_tests = true);
+                                 bool residual_tests = true,
+                                 Predictor predictor = Predictor::Anchor, double past_s = 0.0);
 
 }  // namespace anemone::analysis
