@@ -5,7 +5,10 @@
 # simulate in free run over the validation input and report the validation RMSE in volts (first
 # 5 samples = 20 s excluded, the literature's state-initialisation window, eval's default).
 #
-#   bench/cascaded_tanks.sh OUT_DIR
+#   bench/cascaded_tanks.sh OUT_DIR [TRAIN OPTIONS...]
+#
+# The options are appended to every `train` (bench/suite.sh passes its own through). SEEDS="1 2 3"
+# and MEMBERS=16 (the networks per ensemble) override the defaults below, for cheaper runs.
 #
 # Per seed N (1, 2, 3): a single network (`train --seed N`) and an ensemble of K networks in one
 # file (`train --seeds N01-N16` for K = 16: seeds N*100+1 .. N*100+K, so the three ensembles
@@ -21,12 +24,13 @@
 # "Recipes"); the validation sequence is used only for the numbers printed here.
 set -euo pipefail
 
-if [[ $# -ne 1 ]]; then
-  echo "usage: $0 OUT_DIR" >&2
+if [[ $# -lt 1 ]]; then
+  echo "usage: $0 OUT_DIR [TRAIN OPTIONS...]" >&2
   exit 2
 fi
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 out="$1"
+shift
 anemone="${ANEMONE:-$root/build/cli/anemone}"
 data="${ANEMONE_DATA_DIR:-$root/../shared/data}/cascaded_tanks"
 
@@ -51,9 +55,9 @@ rm -f "$db" "$db-wal" "$db-shm"
 # `members` networks (K = 16: the smallest K within 0.01 V of the best fold CV of K up to 48).
 # `--init random`: the recipe was chosen by that CV with random starts (before the linear start
 # existed), and is kept as chosen.
-settings=(--inputs u --outputs y --rate 0.25)
-members=16
-seeds=(1 2 3)
+settings=(--inputs u --outputs y --rate 0.25 "$@")
+members="${MEMBERS:-16}"
+read -r -a seeds <<<"${SEEDS:-1 2 3}"
 
 start=$SECONDS
 "$anemone" --db "$db" -q import --mapping "$root/sample_missions/mappings/cascaded_tanks_est.toml" \
@@ -109,10 +113,11 @@ for seed in "${seeds[@]}"; do
     "$(recipe "$out/train_ensemble_seed$seed.json")" "$((SECONDS - t0))"
   ensemble_sum=$(awk -v a="$ensemble_sum" -v b="$rmse" 'BEGIN { printf "%.6f", a + b }')
 done
-"$anemone" --db "$db" -q eval --model "$out/single_seed1.model" --mission val >"$out/eval_seed1.txt"
+"$anemone" --db "$db" -q eval --model "$out/single_seed${seeds[0]}.model" --mission val \
+  >"$out/eval_seed${seeds[0]}.txt"
 single=$(awk -v s="$single_sum" -v n="${#seeds[@]}" 'BEGIN { printf "%.4f", s / n }')
 ensemble=$(awk -v s="$ensemble_sum" -v n="${#seeds[@]}" 'BEGIN { printf "%.4f", s / n }')
-arx=$(table_rmse "$out/eval_seed1.txt" arx)
+arx=$(table_rmse "$out/eval_seed${seeds[0]}.txt" arx)
 echo "mean RMSE over seeds ${seeds[*]} ($n validation samples each): single network $single V, ensembles of $members $ensemble V"
 echo "ARX (anemone, orders by AIC, same protocol): $arx V"
 echo "published: GRU 0.396, NARX 0.413, NLSS2 0.343, ARX 0.685 V; dynoNet WH here 0.405/0.292/0.302 V"

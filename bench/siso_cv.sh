@@ -11,6 +11,7 @@
 # period) plus the options given, `eval --mission val` in free run with its default warm-up;
 # prints the RMSE, ARX's, their ratio (below 1: the network wins), the best epoch, the wall
 # time and the loss that chose the epoch (validation tail), then the mean and largest ratio.
+# Each eval JSON is kept as OUT_DIR/eval_<system>_seed<S>.json (bench/suite.sh reads them).
 set -euo pipefail
 if [[ $# -lt 1 ]]; then
   echo "usage: $0 OUT_DIR [TRAIN OPTIONS...]" >&2
@@ -49,7 +50,7 @@ for dir in "$out"/systems/*/; do
       --seed "$seed" "$@" --out "$out/m.model" --json >"$out/train.json"
     end=$(date +%s.%N)
     "$anemone" --db "$db" -q eval --model "$out/m.model" --mission "${name}_val" --json |
-      python3 -c '
+      tee "$out/eval_${name}_seed$seed.json" | python3 -c '
 import json, sys
 d, t = json.load(sys.stdin), json.load(open(sys.argv[3]))
 n, a = d["outputs"]["y"]["rmse"], d["baselines"]["arx"]["y"]["rmse"]

@@ -7,6 +7,9 @@
 #
 #   bench/tartan_lofo.sh OUT_DIR [TRAIN OPTIONS...]     # ANEMONE=... picks the binary; SEEDS="1 2"
 #
+# RATE=HZ trains and evaluates on a grid of HZ instead of 10 (bench/suite.sh runs 10 and 20).
+# Each fold's eval JSON is kept as OUT_DIR/eval_seed<S>_file<K>.json.
+#
 # Prints per fold and output the network's RMSE over hold's and over ARX's, then per output the
 # mean (largest) ratio and the pooled ratio sqrt(sum of squared network RMSEs / sum of hold's)
 # over the folds (below 1: the network wins).
@@ -38,11 +41,13 @@ for k in 0 1 2 3 4 5 6; do
       --mission "tartan_$k$side" >/dev/null
   done
 done
+rate="${RATE:-10}"
 for seed in ${SEEDS:-1 2}; do
   for k in 0 1 2 3 4 5 6; do
-    A train --mission "tartan_${k}a" --rate 10 --horizon 5 --seed "$seed" "$@" \
+    A train --mission "tartan_${k}a" --rate "$rate" --horizon 5 --seed "$seed" "$@" \
       --out "$out/m.model" >/dev/null
-    A eval --model "$out/m.model" --mission "tartan_${k}b" --horizon 5 --json | python3 -c '
+    A eval --model "$out/m.model" --mission "tartan_${k}b" --horizon 5 --json |
+      tee "$out/eval_seed${seed}_file$k.json" | python3 -c '
 import json, sys
 d = json.load(sys.stdin)
 parts = []
