@@ -23,9 +23,10 @@
 #               eval --horizon 5;
 #   samplerates the same pairs, `--rate 10 --outputs depth_rate,heading_rate` (rates derived by
 #               the synchronizer, docs/sync.md), eval in free run; `sample` = both.
-# The sysid pairs run only when `anemone simulate --help` lists a sysid plan (or
-# sample_missions/sysid/control.csv exists, then imported with sample_rov.toml); otherwise they
-# are skipped and say so. TRAIN OPTIONS are appended to every `train` of every case.
+# The sysid pairs run when sample_missions/sysid/ holds control.csv and state.csv (imported
+# with sample_rov.toml: the same data for any binary, also one older than the plan), else when
+# `anemone simulate --help` lists a sysid plan (simulated, seed 1); otherwise they are skipped
+# and say so. TRAIN OPTIONS are appended to every `train` of every case.
 #
 # Writes OUT_DIR/suite.tsv (the table, full precision: the file --compare reads), suite.md (the
 # same as Markdown, with the command, binary, wall time per case and load), raw.tsv (every
@@ -211,12 +212,16 @@ print(", ".join("%s %.4g (hold %.4g, ARX %.4g)" % (c, m["rmse"], d["baselines"][
   A simulate --plan transit --mission transit >/dev/null
   A simulate --plan approach --mission approach >/dev/null
   pairs=()
-  if "$anemone" simulate --help | grep -qw sysid; then
-    A simulate --plan sysid --mission sysid >/dev/null
-    pairs+=("sysid approach" "sysid transit")
-  elif [[ -f $root/sample_missions/sysid/control.csv ]]; then
+  # The committed sysid files first: the same data for every binary, so that a binary from
+  # before the plan existed gives the sysid cases their "before" figures.
+  if [[ -f $root/sample_missions/sysid/control.csv && -f $root/sample_missions/sysid/state.csv ]]; then
+    log "sysid: imported from sample_missions/sysid/"
     A import --mapping "$root/sample_missions/mappings/sample_rov.toml" \
       --dir "$root/sample_missions/sysid" --mission sysid >/dev/null
+    pairs+=("sysid approach" "sysid transit")
+  elif "$anemone" simulate --help | grep -qw sysid; then
+    log "sysid: simulate --plan sysid"
+    A simulate --plan sysid --mission sysid >/dev/null
     pairs+=("sysid approach" "sysid transit")
   else
     for p in sysid_approach sysid_transit; do

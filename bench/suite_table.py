@@ -140,6 +140,7 @@ def table(raw, seeds, prefix):
 def read_tsv(path):
     with open(path) as f:
         header = f.readline().rstrip("\n").split("\t")
+        seeds = [h[len("seed"):] for h in header if h.startswith("seed")]
         rows = {}
         order = []
         for line in f:
@@ -151,20 +152,23 @@ def read_tsv(path):
             key = (r["case"], r["output"])
             rows[key] = r
             order.append(key)
-    return rows, order
+    return rows, order, seeds
 
 
 def compare(new_path, old_path):
-    new, order = read_tsv(new_path)
-    old, old_order = read_tsv(old_path)
-    print("%-26s %-13s %10s %10s %7s  %s" % ("case", "output", "new mean", "previous", "ratio",
+    new, order, new_seeds = read_tsv(new_path)
+    old, old_order, old_seeds = read_tsv(old_path)
+    if new_seeds != old_seeds:
+        print("warning: the tables' seeds differ (new %s, previous %s): the means are not paired"
+              % (" ".join(new_seeds), " ".join(old_seeds)))
+    print("%-30s %-13s %10s %10s %7s  %s" % ("case", "output", "new mean", "previous", "ratio",
                                              "verdict"))
     flagged = 0
     for key in order:
         n = new[key]
         nm = number(n["mean"])
         if key not in old:
-            print("%-26s %-13s %10s %10s %7s  %s" % (key[0], key[1], fmt(nm, 4), "-", "-",
+            print("%-30s %-13s %10s %10s %7s  %s" % (key[0], key[1], fmt(nm, 4), "-", "-",
                                                      "new case"))
             continue
         o = old[key]
@@ -189,11 +193,11 @@ def compare(new_path, old_path):
         verdict = ("REGRESSION: " + "; ".join(bad)) if bad else "ok"
         if notes:
             verdict += " (" + "; ".join(notes) + ")"
-        print("%-26s %-13s %10s %10s %7s  %s" % (key[0], key[1], fmt(nm, 4), fmt(om, 4),
+        print("%-30s %-13s %10s %10s %7s  %s" % (key[0], key[1], fmt(nm, 4), fmt(om, 4),
                                                  "%.3f" % r if r is not None else "-", verdict))
     for key in old_order:
         if key not in new:
-            print("%-26s %-13s %10s %10s %7s  %s" % (key[0], key[1], "-",
+            print("%-30s %-13s %10s %10s %7s  %s" % (key[0], key[1], "-",
                                                      fmt(number(old[key]["mean"]), 4), "-",
                                                      "not run (skipped or restricted)"))
     print("%d of %d compared rows flagged REGRESSION" % (
