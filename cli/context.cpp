@@ -83,4 +83,12 @@ nlohmann::json gap_json(const logger::GapRecord& g, const std::vector<logger::St
           {"note", g.note}};
 }
 
+nlohmann::json axis_control_json(const std::vector<logger::AxisControl>& axes) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& a : axes) {
+    out.push_back({{"axis", a.axis}, {"mode", logger::to_string(a.mode)}, {"note", a.note}});
+  }
+  return out;
+}
+
 }  // namespace anemone::cli

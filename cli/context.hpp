@@ -52,4 +52,8 @@ nlohmann::json gap_json(const logger::GapRecord& gap,
                         const std::vector<logger::StreamInfo>& streams,
                         const logger::Timeline& timeline, const std::string& unnamed);
 
+// How a mission's axes were commanded (MissionStore::axis_control) as a JSON array of
+// {"axis", "mode", "note"}, in the recorded order; empty when unknown.
+nlohmann::json axis_control_json(const std::vector<logger::AxisControl>& axes);
+
 }  // namespace anemone::cli

@@ -40,6 +40,8 @@ nlohmann::json mission_json(MissionStore& store, const logger::MissionInfo& m,
   j["duration_s"] = last ? timeline.seconds(*last) : 0.0;
   j["timeline"] = logger::to_string(timeline.clock);
   if (!timeline.note.empty()) j["timeline_note"] = timeline.note;
+  // How each axis was commanded (the simulator records it; empty: unknown).
+  j["axis_control"] = axis_control_json(store.axis_control(m.id));
   return j;
 }
 
@@ -125,6 +127,12 @@ void show_mission(Context& ctx, const std::string& name, bool json) {
   if (!j["start"].is_null()) std::cout << "  start:   " << j["start"].get<std::string>() << '\n';
   std::cout << "  duration: " << format_fixed(j["duration_s"].get<double>(), 2) << " s\n";
   if (!timeline.note.empty()) std::cout << "  timeline: " << timeline.note << '\n';
+  for (const auto& a : j["axis_control"]) {
+    std::cout << "  axis " << a["axis"].get<std::string>() << ": " << a["mode"].get<std::string>();
+    if (!a["note"].get<std::string>().empty())
+      std::cout << " (" << a["note"].get<std::string>() << ")";
+    std::cout << '\n';
+  }
   for (const auto& s : streams) {
     std::cout << "  stream " << s["name"].get<std::string>() << ": "
               << s["samples"].get<std::int64_t>() << " samples, "

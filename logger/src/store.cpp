@@ -78,6 +78,26 @@ Role parse_role(std::string_view text) {
               "' (expected control, state or other)");
 }
 
+std::string_view to_string(ControlMode mode) {
+  switch (mode) {
+    case ControlMode::Autopilot:
+      return "autopilot";
+    case ControlMode::Pilot:
+      return "pilot";
+    case ControlMode::OpenLoop:
+      return "open_loop";
+  }
+  return "pilot";
+}
+
+ControlMode parse_control_mode(std::string_view text) {
+  if (text == "autopilot") return ControlMode::Autopilot;
+  if (text == "pilot") return ControlMode::Pilot;
+  if (text == "open_loop") return ControlMode::OpenLoop;
+  throw Error("unknown control mode '" + std::string(text) +
+              "' (expected autopilot, pilot or open_loop)");
+}
+
 std::string_view to_string(MissionState state) {
   switch (state) {
     case MissionState::Recording:
@@ -408,6 +428,35 @@ void MissionStore::add_event(std::int64_t mission_id, std::string_view kind,
                              std::string_view message) {
   auto s = db_.prepare("INSERT INTO events (mission_id, at, kind, message) VALUES (?, ?, ?, ?)");
   s.bind(1, mission_id).bind(2, utc_now_iso8601()).bind(3, kind).bind(4, message).run();
+}
+
+void MissionStore::set_axis_control(std::int64_t mission_id, const std::vector<AxisControl>& axes) {
+  for (std::size_t i = 0; i < axes.size(); ++i) {
+    if (axes[i].axis.empty()) throw Error("an axis of the control record has no name");
+    for (std::size_t j = 0; j < i; ++j) {
+      if (axes[j].axis == axes[i].axis) {
+        throw Error("axis '" + axes[i].axis + "' appears twice in the control record");
+      }
+    }
+  }
+  db_.prepare("DELETE FROM axis_control WHERE mission_id = ?").bind(1, mission_id).run();
+  auto s = db_.prepare(
+      "INSERT INTO axis_control (mission_id, position, axis, mode, note) VALUES (?, ?, ?, ?, ?)");
+  for (std::size_t i = 0; i < axes.size(); ++i) {
+    s.bind(1, mission_id).bind(2, static_cast<std::int64_t>(i)).bind(3, axes[i].axis);
+    s.bind(4, to_string(axes[i].mode)).bind(5, axes[i].note).run();
+  }
+}
+
+std::vector<AxisControl> MissionStore::axis_control(std::int64_t mission_id) {
+  auto s = db_.prepare(
+      "SELECT axis, mode, note FROM axis_control WHERE mission_id = ? ORDER BY position");
+  s.bind(1, mission_id);
+  std::vector<AxisControl> out;
+  while (s.step()) {
+    out.push_back({s.column_text(0), parse_control_mode(s.column_text(1)), s.column_text(2)});
+  }
+  return out;
 }
 
 bool MissionStore::has_import(std::int64_t mission_id, std::string_view sha256) {

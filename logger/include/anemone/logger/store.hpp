@@ -53,6 +53,21 @@ struct MissionMeta {
   std::string notes;
 };
 
+// How one axis of the vehicle was commanded while a mission was recorded. What a model can learn
+// from the commands depends on it: an autopilot's commands mirror the disturbances it cancels
+// (closed loop), a pilot's stick follows a plan and what the pilot sees, and an identification
+// trial's open-loop commands are independent of the state.
+enum class ControlMode { Autopilot, Pilot, OpenLoop };
+std::string_view to_string(ControlMode mode);  // "autopilot", "pilot", "open_loop"
+// The inverse of to_string; throws Error naming the accepted values otherwise.
+ControlMode parse_control_mode(std::string_view text);
+
+struct AxisControl {
+  std::string axis;  // "surge", "depth", "heading", ...
+  ControlMode mode = ControlMode::Pilot;
+  std::string note;  // exceptions to the mode, for a reader ("autopilot outside 2-20 m: 0 s")
+};
+
 struct MissionInfo {
   std::int64_t id = 0;
   MissionMeta meta;
@@ -141,6 +156,13 @@ class MissionStore {
   void add_gap(std::int64_t mission_id, const GapRecord& gap);
   std::vector<GapRecord> gaps(std::int64_t mission_id);
   void add_event(std::int64_t mission_id, std::string_view kind, std::string_view message);
+
+  // Records how each axis was commanded (caller's transaction or none), replacing what was
+  // recorded before for the mission. Throws Error for an empty or repeated axis name.
+  void set_axis_control(std::int64_t mission_id, const std::vector<AxisControl>& axes);
+  // In the order given to set_axis_control; empty when nothing was recorded (a recording or an
+  // import: unknown).
+  std::vector<AxisControl> axis_control(std::int64_t mission_id);
 
   // Import provenance: whether this content is already in the mission, and recording it.
   bool has_import(std::int64_t mission_id, std::string_view sha256);
