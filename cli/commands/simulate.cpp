@@ -70,7 +70,8 @@ void run_simulate(Context& ctx, const SimulateArgs& a) {
                                {{"samples", m.state.size()},
                                 {"rate_hz", 20},
                                 {"depth_readings", depth_readings(m)},
-                                {"heading_readings", m.state.size()}}}}}};
+                                {"heading_readings", m.state.size()}}}}},
+                            {"axis_control", axis_control_json(m.axis_control)}};
   std::string where;
   if (!a.mission.empty()) {
     auto db = ctx.open_db();
@@ -125,9 +126,10 @@ void register_simulate(CLI::App& app, Context& ctx) {
       "noise, multi-rate streams): into the database (--mission), as CSV files with an import "
       "mapping (--csv), or as JSON lines over UDP to a running recorder (--udp)");
   cmd->add_option("--plan", args.plan,
-                  "transit (to an operating area) or approach (to a structure)")
+                  "transit (to an operating area), approach (to a structure), both under an "
+                  "autopilot, or sysid (an open-loop identification trial)")
       ->required()
-      ->check(CLI::IsMember({"transit", "approach"}));
+      ->check(CLI::IsMember({"transit", "approach", "sysid"}));
   cmd->add_option("--seed", args.seed, "Seed of every random choice (same seed, same mission)")
       ->default_val(1)
       ->check(kSeed);

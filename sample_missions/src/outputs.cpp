@@ -101,6 +101,7 @@ logger::MissionInfo write_mission(logger::MissionStore& store, const logger::Mis
   const std::int64_t state = store.add_stream(info.id, state_stream_spec());
   append_chunked(store, control, mission.control, rows_per_chunk);
   append_chunked(store, state, mission.state, rows_per_chunk);
+  store.set_axis_control(info.id, mission.axis_control);
   store.add_event(info.id, "simulated",
                   "plan " + mission.plan + ", seed " + std::to_string(mission.seed) + ", " +
                       format_fixed(mission.duration_s, 2) + " s");
@@ -111,13 +112,15 @@ logger::MissionInfo write_mission(logger::MissionStore& store, const logger::Mis
 
 std::string mapping_toml() {
   std::string out =
-      "# Import mapping for the simulated sample missions (sample_missions/transit/,\n"
-      "# sample_missions/approach/, or any folder written by `anemone simulate --csv DIR`):\n"
+      "# Import mapping for the simulated sample missions (sample_missions/transit/, approach/,\n"
+      "# sysid/, or any folder written by `anemone simulate --csv DIR`):\n"
       "#   anemone import --mission NAME --mapping sample_missions/mappings/sample_rov.toml \\\n"
       "#     --dir sample_missions/transit\n"
       "# Times are integers: t_ms = the vehicle's clock [ms since the Unix epoch], recv_us =\n"
       "# when the topside received the sample [us since the Unix epoch]. An empty depth field\n"
-      "# is \"no reading\" (depth is sampled at 10 Hz, heading at 20 Hz).\n"
+      "# is \"no reading\" (depth is sampled at 10 Hz, heading at 20 Hz). The files do not say\n"
+      "# how each axis was commanded (autopilot or open loop): an imported mission's record of it\n"
+      "# is empty; sample_missions/README.md gives it for each plan.\n"
       "\n[mission]\nvehicle = \"BlueROV2 Heavy (simulated)\"\n";
   out += stream_toml(control_stream_spec());
   out += stream_toml(state_stream_spec());

@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "anemone/schema/error.hpp"
+#include "anemone/schema/numbers.hpp"
 
 namespace anemone::sample_missions {
 
@@ -125,16 +126,99 @@ Plan approach_plan(std::uint64_t seed) {
   return p;
 }
 
+// The speed at which a thrust `force` balances linear + quadratic damping (the steady state of
+// the model's equations with the thrust held): d v + q |v| v = force.
+double steady_speed(double linear, double quadratic, double force) {
+  const double f = std::abs(force);
+  const double v = quadratic > 0.0 ? (-linear + std::sqrt(linear * linear + 4.0 * quadratic * f)) /
+                                         (2.0 * quadratic)
+                                   : f / linear;
+  return std::copysign(v, force);
+}
+
+double log_uniform(Random& rng, double lo, double hi) {
+  return lo * std::exp(rng.uniform() * std::log(hi / lo));
+}
+
+// One APRBS: levels of log-uniform magnitude in [min_level, max_level] with a random sign (zero
+// with zero_probability), each held for a log-uniform dwell in [min_dwell_s, max_dwell_s].
+struct Aprbs {
+  double min_level = 0.0;
+  double max_level = 0.0;
+  double zero_probability = 0.1;
+  double min_dwell_s = 1.0;
+  double max_dwell_s = 10.0;
+};
+
+// The nominal position an axis integrates (depth from heave, heading from yaw): the speed a
+// level settles at, and the band the sequence keeps that position in.
+struct Integrator {
+  double (*speed)(const RovParameters&, double level);
+  double lo = 0.0;  // relative to the start
+  double hi = 0.0;
+};
+
+double heave_speed(const RovParameters& v, double offset) {
+  return steady_speed(v.damping_w, v.quadratic_w, offset);
+}
+double yaw_speed(const RovParameters& v, double level) {
+  return steady_speed(v.damping_r, v.quadratic_r, level);
+}
+
+// Draws the sequence over [0, duration_s). With an integrator, a step whose nominal end position
+// leaves the band is turned toward the side with more room and shortened to fit it: the
+// design is open loop (the model's steady states, no measurement), the band a property of the
+// plan.
+Schedule draw_aprbs(Random& rng, const Aprbs& a, double duration_s, const RovParameters& vehicle,
+                    const Integrator* integrator, const char* note) {
+  Schedule out;
+  double position = 0.0;
+  for (double t = 0.0; t < duration_s;) {
+    // Four draws per step whatever is used, so that one choice does not shift the others.
+    double dwell = log_uniform(rng, a.min_dwell_s, a.max_dwell_s);
+    const bool zero = rng.uniform() < a.zero_probability;
+    const double sign = rng.sign();
+    double level = zero ? 0.0 : sign * log_uniform(rng, a.min_level, a.max_level);
+    if (integrator) {
+      double v = integrator->speed(vehicle, level);
+      const double end = position + v * dwell;
+      if (end > integrator->hi || end < integrator->lo) {
+        const bool up = integrator->hi - position >= position - integrator->lo;
+        if ((v > 0.0) != up) {
+          level = -level;
+          v = -v;
+        }
+        const double room = up ? integrator->hi - position : position - integrator->lo;
+        dwell = std::min(dwell, room / std::abs(v));
+      }
+      position += v * dwell;
+    }
+    out.push_back({t, level, note});
+    t += dwell;
+  }
+  return out;
+}
+
 }  // namespace
 
 std::string_view to_string(PlanKind kind) {
-  return kind == PlanKind::Transit ? "transit" : "approach";
+  switch (kind) {
+    case PlanKind::Transit:
+      return "transit";
+    case PlanKind::Approach:
+      return "approach";
+    case PlanKind::Sysid:
+      return "sysid";
+  }
+  return "transit";
 }
 
 PlanKind parse_plan(std::string_view text) {
   if (text == "transit") return PlanKind::Transit;
   if (text == "approach") return PlanKind::Approach;
-  throw Error("unknown plan '" + std::string(text) + "': expected 'transit' or 'approach'");
+  if (text == "sysid") return PlanKind::Sysid;
+  throw Error("unknown plan '" + std::string(text) +
+              "': expected 'transit', 'approach' or 'sysid'");
 }
 
 double value_at(const Schedule& schedule, double time_s) {
@@ -147,19 +231,74 @@ double value_at(const Schedule& schedule, double time_s) {
 }
 
 Plan make_plan(PlanKind kind, std::uint64_t seed) {
-  return kind == PlanKind::Transit ? transit_plan(seed) : approach_plan(seed);
+  switch (kind) {
+    case PlanKind::Transit:
+      return transit_plan(seed);
+    case PlanKind::Approach:
+      return approach_plan(seed);
+    case PlanKind::Sysid:
+      break;
+  }
+  throw Error("the sysid plan has no setpoints (make_sysid_plan gives its sequences)");
+}
+
+SysidPlan make_sysid_plan(std::uint64_t seed, const RovParameters& vehicle) {
+  Random rng = Random::derived(seed, RandomStream::Plan);
+  SysidPlan p;
+  p.seed = seed;
+  const double d0 = 11.0 + rng.uniform(-1.0, 1.0);
+  p.initial.depth = d0;
+  p.initial.psi = rng.uniform(0.0, 360.0) * kDegToRad;
+  // Surge does not reach the logged outputs (the model is decoupled); it is excited so that
+  // tau_x varies independently of the other commands, as in a real trial.
+  p.surge_n =
+      draw_aprbs(rng, {5.0, 90.0, 0.1, 1.0, 10.0}, p.duration_s, vehicle, nullptr, "surge step");
+  const Integrator depth{heave_speed, p.nominal_min_m - d0, p.nominal_max_m - d0};
+  p.heave_n = draw_aprbs(rng, {2.0, 35.0, 0.1, 0.5, 10.0}, p.duration_s, vehicle, &depth,
+                         "heave step around the trim");
+  const Integrator heading{yaw_speed, -2.0 * kPi, 2.0 * kPi};
+  p.yaw_nm =
+      draw_aprbs(rng, {0.05, 1.2, 0.1, 0.3, 6.0}, p.duration_s, vehicle, &heading, "yaw step");
+  // The trial ends trimmed: a longer --duration holds no thrust but the trim.
+  for (Schedule* s : {&p.surge_n, &p.heave_n, &p.yaw_nm}) {
+    s->push_back({p.duration_s, 0.0, "end of the trial"});
+  }
+  return p;
+}
+
+DepthAutopilot::DepthAutopilot(const RovParameters& vehicle, const ControllerGains& gains,
+                               double depth_m)
+    : kp_(gains.depth_kp),
+      ki_(gains.depth_ki),
+      kd_(gains.depth_kd),
+      integral_limit_(gains.depth_integral_limit_n),
+      max_tau_z_(vehicle.max_tau_z_n),
+      reference_(depth_m),
+      // The vehicle is trimmed when the autopilot takes over: the integrator carries the trim.
+      integral_(std::clamp(vehicle.buoyancy_n, -integral_limit_, integral_limit_)) {}
+
+double DepthAutopilot::command(double target_m, double rate_mps, const RovState& estimate,
+                               double dt_s) {
+  const double max_dz = rate_mps * dt_s;
+  const double dz = std::clamp(target_m - reference_, -max_dz, max_dz);
+  reference_ += dz;
+  const double w_ref = dz / dt_s;
+  const double e_depth = reference_ - estimate.depth;
+  const double integral_next =
+      std::clamp(integral_ + ki_ * e_depth * dt_s, -integral_limit_, integral_limit_);
+  const double tau_z_free = kp_ * e_depth + kd_ * (w_ref - estimate.w);
+  // Conditional integration: no wind-up while the vertical thrusters are saturated.
+  if (std::abs(tau_z_free + integral_next) <= max_tau_z_) integral_ = integral_next;
+  return tau_z_free + integral_;
 }
 
 PlanPilot::PlanPilot(Plan plan, const RovParameters& vehicle, const ControllerGains& gains)
     : plan_(std::move(plan)),
       vehicle_(vehicle),
       gains_(gains),
-      hand_(Random::derived(plan_.seed, RandomStream::Pilot)) {
-  depth_ref_ = plan_.initial.depth;
+      hand_(Random::derived(plan_.seed, RandomStream::Pilot)),
+      depth_(vehicle_, gains_, plan_.initial.depth) {
   heading_ref_ = plan_.initial.psi;
-  // The autopilot was already holding depth: its integrator carries the buoyancy trim.
-  integral_ = std::clamp(vehicle_.buoyancy_n, -gains_.depth_integral_limit_n,
-                         gains_.depth_integral_limit_n);
   stick_ = value_at(plan_.surge_n, 0.0);
 }
 
@@ -167,21 +306,7 @@ Thrust PlanPilot::command(const Observation& obs, double dt_s) {
   const double t = obs.time_s;
   const RovState& x = obs.estimate;
   Thrust out;
-
-  // Depth: rate-limited reference, PID with the derivative on the heave speed.
-  const double depth_target = value_at(plan_.depth_m, t);
-  const double max_dz = plan_.depth_rate_mps * dt_s;
-  const double dz = std::clamp(depth_target - depth_ref_, -max_dz, max_dz);
-  depth_ref_ += dz;
-  const double w_ref = dz / dt_s;
-  const double e_depth = depth_ref_ - x.depth;
-  const double integral_next =
-      std::clamp(integral_ + gains_.depth_ki * e_depth * dt_s, -gains_.depth_integral_limit_n,
-                 gains_.depth_integral_limit_n);
-  const double tau_z_free = gains_.depth_kp * e_depth + gains_.depth_kd * (w_ref - x.w);
-  // Conditional integration: no wind-up while the vertical thrusters are saturated.
-  if (std::abs(tau_z_free + integral_next) <= vehicle_.max_tau_z_n) integral_ = integral_next;
-  out.tau_z = tau_z_free + integral_;
+  out.tau_z = depth_.command(value_at(plan_.depth_m, t), plan_.depth_rate_mps, x, dt_s);
 
   // Heading: rate-limited reference turning the short way, PD on the yaw rate.
   const double heading_target = value_at(plan_.heading_deg, t) * kDegToRad;
@@ -210,7 +335,63 @@ Thrust PlanPilot::command(const Observation& obs, double dt_s) {
   return out;
 }
 
+std::vector<logger::AxisControl> PlanPilot::axis_control() const {
+  using logger::ControlMode;
+  return {{"surge", ControlMode::Pilot, "the pilot's stick"},
+          {"depth", ControlMode::Autopilot, "depth PID"},
+          {"heading", ControlMode::Autopilot, "heading PD"}};
+}
+
+SysidPilot::SysidPilot(SysidPlan plan, const RovParameters& vehicle, const ControllerGains& gains)
+    : plan_(std::move(plan)), vehicle_(vehicle), gains_(gains) {}
+
+Thrust SysidPilot::command(const Observation& obs, double dt_s) {
+  const double t = obs.time_s;
+  const double depth = obs.estimate.depth;
+  Thrust out;
+  out.tau_x = value_at(plan_.surge_n, t);
+  out.tau_n = value_at(plan_.yaw_nm, t);
+  if (!override_ && (depth < plan_.depth_min_m || depth > plan_.depth_max_m)) {
+    recovery_depth_m_ = depth < plan_.depth_min_m ? plan_.depth_min_m + plan_.recovery_margin_m
+                                                  : plan_.depth_max_m - plan_.recovery_margin_m;
+    override_.emplace(vehicle_, gains_, depth);
+    ++overrides_;
+  }
+  if (override_) {
+    out.tau_z = override_->command(recovery_depth_m_, plan_.recovery_rate_mps, obs.estimate, dt_s);
+    override_s_ += dt_s;
+    // Hand back once the reference has arrived and the vehicle with it.
+    constexpr double kArrivedM = 0.25;
+    if (std::abs(override_->reference() - recovery_depth_m_) < 1e-9 &&
+        std::abs(depth - recovery_depth_m_) < kArrivedM) {
+      override_.reset();
+    }
+  } else {
+    out.tau_z = vehicle_.buoyancy_n + value_at(plan_.heave_n, t);
+  }
+  out.tau_x = std::clamp(out.tau_x, -vehicle_.max_tau_x_n, vehicle_.max_tau_x_n);
+  out.tau_z = std::clamp(out.tau_z, -vehicle_.max_tau_z_n, vehicle_.max_tau_z_n);
+  out.tau_n = std::clamp(out.tau_n, -vehicle_.max_tau_n_nm, vehicle_.max_tau_n_nm);
+  return out;
+}
+
+std::vector<logger::AxisControl> SysidPilot::axis_control() const {
+  using logger::ControlMode;
+  const std::string band =
+      format_double(plan_.depth_min_m) + "-" + format_double(plan_.depth_max_m) + " m";
+  std::string depth_note = "APRBS around the buoyancy trim; the depth autopilot outside " + band;
+  depth_note += overrides_ == 0 ? ": never"
+                                : ": " + std::to_string(overrides_) + " times, " +
+                                      format_fixed(override_s_, 1) + " s closed loop";
+  return {{"surge", ControlMode::OpenLoop, "APRBS"},
+          {"depth", ControlMode::OpenLoop, depth_note},
+          {"heading", ControlMode::OpenLoop, "APRBS"}};
+}
+
 std::unique_ptr<Pilot> make_pilot(PlanKind kind, std::uint64_t seed, const RovParameters& vehicle) {
+  if (kind == PlanKind::Sysid) {
+    return std::make_unique<SysidPilot>(make_sysid_plan(seed, vehicle), vehicle);
+  }
   return std::make_unique<PlanPilot>(make_plan(kind, seed), vehicle);
 }
 

@@ -100,7 +100,15 @@ void SimulationOptions::validate() const {
 }
 
 std::int64_t default_start_ns(PlanKind kind) {
-  return kind == PlanKind::Transit ? 1669909208LL * kNsPerSecond : 1669911900LL * kNsPerSecond;
+  switch (kind) {
+    case PlanKind::Transit:
+      return 1669909208LL * kNsPerSecond;
+    case PlanKind::Approach:
+      return 1669911900LL * kNsPerSecond;
+    case PlanKind::Sysid:
+      return 1669905000LL * kNsPerSecond;
+  }
+  return 1669909208LL * kNsPerSecond;
 }
 
 logger::StreamSpec control_stream_spec() {
@@ -199,6 +207,7 @@ SimulatedMission simulate(Pilot& pilot, const SimulationOptions& options) {
     }
     model.step(x, applied, dt, disturbance.value);
   }
+  out.axis_control = pilot.axis_control();
   return out;
 }
 
@@ -207,7 +216,8 @@ SimulatedMission simulate_plan(PlanKind kind, const SimulationOptions& options) 
   auto pilot = make_pilot(kind, options.seed, options.vehicle);
   SimulationOptions o = options;
   if (!o.start_ns) o.start_ns = default_start_ns(kind);
-  o.noise_salt = kind == PlanKind::Transit ? 1 : 2;
+  // Never renumber (it would change every committed mission).
+  o.noise_salt = kind == PlanKind::Transit ? 1 : kind == PlanKind::Approach ? 2 : 3;
   SimulatedMission m = simulate(*pilot, o);
   m.plan = std::string(to_string(kind));
   return m;

@@ -92,7 +92,8 @@ struct SimulationOptions {
 };
 
 // The vehicle clock at the start of the sample missions: 2022-12-01T15:40:08Z for transit (the
-// issue's example datagram), 2022-12-01T16:25:00Z for approach.
+// issue's example datagram), 2022-12-01T16:25:00Z for approach, 2022-12-01T14:30:00Z for sysid
+// (the identification trial flown before the tasks).
 std::int64_t default_start_ns(PlanKind kind);
 
 // The truth at each control instant, for tests and plots.
@@ -104,13 +105,16 @@ struct TruthSample {
 };
 
 struct SimulatedMission {
-  std::string plan;  // "transit", "approach", or "custom" for another Pilot
+  std::string plan;  // "transit", "approach", "sysid", or "custom" for another Pilot
   std::uint64_t seed = 0;
   double duration_s = 0.0;
   std::int64_t start_ns = 0;
   logger::SampleBatch control;  // channels tau_x, tau_z, tau_N (3), with src_ns and seq
   logger::SampleBatch state;    // channels depth, heading (2), with src_ns and seq
   std::vector<TruthSample> truth;
+  // How the pilot commanded each axis (Pilot::axis_control() after the mission): what the
+  // mission's record says (write_mission stores it; CSV files cannot carry it).
+  std::vector<logger::AxisControl> axis_control;
 };
 
 // The streams' specs, as in sample_missions/vehicles/rov.toml (source "simulator", with
@@ -127,8 +131,8 @@ SimulatedMission simulate_plan(PlanKind kind, const SimulationOptions& options);
 // ---- outputs ---------------------------------------------------------------------------------
 
 // Creates mission meta.name (state recording), adds both streams, appends the samples in chunks
-// of up to `rows_per_chunk` rows and closes it, all in one transaction: the mission appears
-// complete or not at all. Throws Error when the name is taken.
+// of up to `rows_per_chunk` rows, records mission.axis_control and closes it, all in one
+// transaction: the mission appears complete or not at all. Throws Error when the name is taken.
 logger::MissionInfo write_mission(logger::MissionStore& store, const logger::MissionMeta& meta,
                                   const SimulatedMission& mission,
                                   std::size_t rows_per_chunk = 2000);
