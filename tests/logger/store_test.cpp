@@ -130,6 +130,38 @@ TEST_CASE("deleting a mission removes its streams, samples and gaps", "[logger][
   }
 }
 
+TEST_CASE("how each axis was commanded reads back in order, is replaced, and goes with the mission",
+          "[logger][store]") {
+  auto db = schema::Database::open_memory();
+  MissionStore store(db);
+  const auto m = store.create_mission({"m", "", "", "", ""});
+  CHECK(store.axis_control(m.id).empty());  // unknown until recorded
+  store.set_axis_control(m.id, {{"surge", ControlMode::Pilot, "stick"},
+                                {"depth", ControlMode::Autopilot, ""},
+                                {"heading", ControlMode::OpenLoop, "APRBS"}});
+  auto axes = store.axis_control(m.id);
+  REQUIRE(axes.size() == 3);
+  CHECK(axes[0].axis == "surge");
+  CHECK(axes[0].mode == ControlMode::Pilot);
+  CHECK(axes[0].note == "stick");
+  CHECK(axes[1].axis == "depth");
+  CHECK(axes[1].mode == ControlMode::Autopilot);
+  CHECK(axes[2].axis == "heading");
+  CHECK(axes[2].mode == ControlMode::OpenLoop);
+  store.set_axis_control(m.id, {{"depth", ControlMode::OpenLoop, ""}});
+  axes = store.axis_control(m.id);
+  REQUIRE(axes.size() == 1);
+  CHECK(axes[0].mode == ControlMode::OpenLoop);
+  CHECK_THROWS_WITH(store.set_axis_control(m.id, {{"depth", ControlMode::Pilot, ""},
+                                                  {"depth", ControlMode::Autopilot, ""}}),
+                    Catch::Contains("appears twice"));
+  CHECK_THROWS_WITH(parse_control_mode("manual"), Catch::Contains("autopilot, pilot or open_loop"));
+  store.delete_mission("m");
+  auto count = db.prepare("SELECT COUNT(*) FROM axis_control");
+  REQUIRE(count.step());
+  CHECK(count.column_int(0) == 0);
+}
+
 TEST_CASE("a stream declaring a channel twice is refused", "[logger][store]") {
   auto db = schema::Database::open_memory();
   MissionStore store(db);

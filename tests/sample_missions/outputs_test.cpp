@@ -187,6 +187,14 @@ TEST_CASE("a simulated mission is written closed, complete, with the samples as 
   CHECK(same_bits(store.read(streams[0].id), m.control));
   CHECK(same_bits(store.read(streams[1].id), m.state));
   CHECK(store.origin_ns(info.id) == std::min(m.control.recv_ns[0], m.state.recv_ns[0]));
+  // How each axis was commanded, as the simulation says.
+  const auto axes = store.axis_control(info.id);
+  REQUIRE(axes.size() == m.axis_control.size());
+  for (std::size_t i = 0; i < axes.size(); ++i) {
+    CHECK(axes[i].axis == m.axis_control[i].axis);
+    CHECK(axes[i].mode == m.axis_control[i].mode);
+    CHECK(axes[i].note == m.axis_control[i].note);
+  }
   // A second mission of the same name is refused and leaves the first untouched.
   CHECK_THROWS_WITH(sm::write_mission(store, meta, m), Catch::Contains("already exists"));
   CHECK(store.list_missions().size() == 1);
@@ -238,7 +246,7 @@ TEST_CASE("the committed mapping is the one the simulator writes", "[sample_miss
 TEST_CASE("the committed sample missions are what their seeds regenerate, byte for byte",
           "[sample_missions][outputs]") {
   // sample_missions/README.md: `anemone simulate --plan P --seed 1 --csv sample_missions/P`.
-  for (auto kind : {sm::PlanKind::Transit, sm::PlanKind::Approach}) {
+  for (auto kind : {sm::PlanKind::Transit, sm::PlanKind::Approach, sm::PlanKind::Sysid}) {
     const std::string name(sm::to_string(kind));
     INFO("plan " << name);
     TempDir dir;
@@ -249,7 +257,8 @@ TEST_CASE("the committed sample missions are what their seeds regenerate, byte f
     for (const char* file : {"control.csv", "state.csv"}) {
       INFO(file);
       const std::string expected = anemone::test::read_file(committed / file);
-      CHECK(expected.size() < 500'000);  // "small files"
+      // "Small files": the 400 s identification trial within about 2.5 times the others.
+      CHECK(expected.size() < (kind == sm::PlanKind::Sysid ? 1'200'000u : 500'000u));
       CHECK((anemone::test::read_file(dir / file) == expected));
     }
   }
@@ -339,6 +348,22 @@ TEST_CASE("anemone simulate --mission writes a closed mission and reports its sa
   CHECK(shown["task"] == "transit");
   CHECK(shown["samples"] == 840);
   CHECK(shown["notes"] == "anemone simulate --plan transit --seed 3 --duration 12");
+  REQUIRE(shown["axis_control"].size() == 3);
+  CHECK(shown["axis_control"][1]["axis"] == "depth");
+  CHECK(shown["axis_control"][1]["mode"] == "autopilot");
+  CHECK(shown["axis_control"][2]["axis"] == "heading");
+  CHECK(shown["axis_control"][2]["mode"] == "autopilot");
+  // The identification trial flies every axis in open loop.
+  r = anemone::test::run_anemone(
+      {"--db", db, "simulate", "--plan", "sysid", "--duration", "5", "--mission", "id", "--json"});
+  REQUIRE(r.exit_code == 0);
+  CHECK(nlohmann::json::parse(r.out)["axis_control"][0]["mode"] == "open_loop");
+  r = anemone::test::run_anemone({"--db", db, "missions", "show", "id", "--json"});
+  REQUIRE(r.exit_code == 0);
+  const auto sysid = nlohmann::json::parse(r.out);
+  CHECK(sysid["task"] == "sysid");
+  REQUIRE(sysid["axis_control"].size() == 3);
+  for (const auto& axis : sysid["axis_control"]) CHECK(axis["mode"] == "open_loop");
   // The same name again is refused (exit 1, one line).
   r = anemone::test::run_anemone(
       {"--db", db, "simulate", "--plan", "transit", "--duration", "2", "--mission", "t3"});

@@ -67,6 +67,9 @@ double depth_slope(const sm::SimulatedMission& m, double t0, double t1) {
   return (n * std_ - st * sd) / (n * stt - st * st);
 }
 
+constexpr sm::PlanKind kAllPlans[] = {sm::PlanKind::Transit, sm::PlanKind::Approach,
+                                      sm::PlanKind::Sysid};
+
 sm::SimulationOptions quiet_options() {
   sm::SimulationOptions o;
   o.disturbance = {0.0, 0.0, 0.0, 8.0};
@@ -77,7 +80,7 @@ sm::SimulationOptions quiet_options() {
 
 TEST_CASE("every depth reading is a multiple of 0.1 m and every heading of 0.5 deg in [0, 360)",
           "[sample_missions][simulator]") {
-  for (auto kind : {sm::PlanKind::Transit, sm::PlanKind::Approach}) {
+  for (auto kind : kAllPlans) {
     sm::SimulationOptions o;
     o.seed = 7;
     const auto m = sm::simulate_plan(kind, o);
@@ -169,7 +172,7 @@ TEST_CASE("receive time is source time plus 20 +- 5 ms, in whole microseconds",
 
 TEST_CASE("the same seed gives the same mission bit for bit, another seed another mission",
           "[sample_missions][simulator]") {
-  for (auto kind : {sm::PlanKind::Transit, sm::PlanKind::Approach}) {
+  for (auto kind : kAllPlans) {
     sm::SimulationOptions o;
     o.seed = 42;
     const auto a = sm::simulate_plan(kind, o);
@@ -212,7 +215,7 @@ TEST_CASE("logged commands never exceed the thruster limits, even when the pilot
     CHECK(m.control.value(i, 1) == -p.max_tau_z_n);
     CHECK(m.control.value(i, 2) == p.max_tau_n_nm);
   }
-  for (auto kind : {sm::PlanKind::Transit, sm::PlanKind::Approach}) {
+  for (auto kind : kAllPlans) {
     for (std::uint64_t seed = 1; seed <= 3; ++seed) {
       sm::SimulationOptions o;
       o.seed = seed;
@@ -321,6 +324,177 @@ TEST_CASE("the approach is slower, corrects its heading in small steps, and ends
   }
 }
 
+// ---- the identification plan -----------------------------------------------------------------
+
+TEST_CASE("the sysid plan asks for thrust within the limits and never saturates",
+          "[sample_missions][plans][sysid]") {
+  const sm::RovParameters p;
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    const auto plan = sm::make_sysid_plan(seed);
+    for (const auto& s : plan.surge_n) CHECK(std::abs(s.value) <= 90.0);
+    for (const auto& s : plan.heave_n) CHECK(std::abs(p.buoyancy_n + s.value) <= 37.0);
+    for (const auto& s : plan.yaw_nm) CHECK(std::abs(s.value) <= 1.2);
+    sm::SimulationOptions o;
+    o.seed = seed;
+    const auto m = sm::simulate_plan(sm::PlanKind::Sysid, o);
+    for (const auto& t : m.truth) {
+      CHECK(std::abs(t.applied.tau_x) < p.max_tau_x_n);
+      CHECK(std::abs(t.applied.tau_z) < p.max_tau_z_n);
+      CHECK(std::abs(t.applied.tau_n) < p.max_tau_n_nm);
+    }
+  }
+}
+
+TEST_CASE("the sysid plan's commands do not depend on the state inside the depth band",
+          "[sample_missions][plans][sysid]") {
+  const sm::RovParameters p;
+  sm::SysidPilot a(sm::make_sysid_plan(3), p);
+  sm::SysidPilot b(sm::make_sysid_plan(3), p);
+  sm::Random rng(11);
+  constexpr double kDt = 0.02;
+  std::size_t tau_n_changes = 0;
+  double last_tau_n = 0.0;
+  for (int k = 0; k < 20000; ++k) {
+    sm::Observation x, y;
+    x.time_s = y.time_s = k * kDt;
+    // Two unrelated vehicles, both inside the band: the same commands.
+    x.estimate = {rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-2, 2),
+                  rng.uniform(2.5, 19.5), rng.uniform(-50, 50)};
+    y.estimate = {0.0, 0.0, 0.0, 11.0, 0.0};
+    const auto ca = a.command(x, kDt);
+    const auto cb = b.command(y, kDt);
+    REQUIRE(ca.tau_x == cb.tau_x);
+    REQUIRE(ca.tau_z == cb.tau_z);
+    REQUIRE(ca.tau_n == cb.tau_n);
+    tau_n_changes += ca.tau_n != last_tau_n;
+    last_tau_n = ca.tau_n;
+  }
+  CHECK(tau_n_changes > 100);  // a sequence, not a constant
+  CHECK(a.overrides() == 0);
+  // Outside the band the depth autopilot takes tau_z (pushing back up from 21 m: less than the
+  // trim), and only tau_z.
+  sm::Observation deep;
+  deep.time_s = 20000 * kDt;
+  deep.estimate.depth = 21.0;
+  sm::Observation calm = deep;
+  calm.estimate.depth = 11.0;
+  const auto cd = a.command(deep, kDt);
+  const auto cc = b.command(calm, kDt);
+  CHECK(a.overriding());
+  CHECK(a.overrides() == 1);
+  CHECK(cd.tau_z < p.buoyancy_n);
+  CHECK(cd.tau_z != cc.tau_z);
+  CHECK(cd.tau_x == cc.tau_x);
+  CHECK(cd.tau_n == cc.tau_n);
+}
+
+TEST_CASE("the sysid plan keeps the depth in its safety band and moves it by metres",
+          "[sample_missions][plans][sysid]") {
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    INFO("seed " << seed);
+    sm::SimulationOptions o;
+    o.seed = seed;
+    auto pilot = sm::make_pilot(sm::PlanKind::Sysid, seed);
+    const auto m = sm::simulate(*pilot, o);
+    const auto& sysid = dynamic_cast<const sm::SysidPilot&>(*pilot);
+    const auto& plan = sysid.plan();
+    double lo = 1e9, hi = -1e9, w_min = 0, w_max = 0;
+    for (const auto& t : m.truth) {
+      lo = std::min(lo, t.state.depth);
+      hi = std::max(hi, t.state.depth);
+      w_min = std::min(w_min, t.state.w);
+      w_max = std::max(w_max, t.state.w);
+    }
+    // The override catches the vehicle within half a metre of the band.
+    CHECK(lo > plan.depth_min_m - 0.5);
+    CHECK(hi < plan.depth_max_m + 0.5);
+    CHECK(hi - lo > 4.0);
+    CHECK(w_max > 0.2);  // descends and rises at several speeds
+    CHECK(w_min < -0.2);
+    // Designed around the trim: the override is the exception.
+    CHECK(sysid.override_s() < 0.05 * m.duration_s);
+  }
+}
+
+TEST_CASE("the sysid plan turns the vehicle both ways at many rates, through every heading",
+          "[sample_missions][plans][sysid]") {
+  constexpr double kRadToDeg = 180.0 / std::numbers::pi;
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    sm::SimulationOptions o;
+    o.seed = seed;
+    const auto m = sm::simulate_plan(sm::PlanKind::Sysid, o);
+    double lo = 1e9, hi = -1e9;
+    int bins[8] = {};  // |yaw rate| by 10 deg/s
+    int left = 0, right = 0;
+    for (const auto& t : m.truth) {
+      lo = std::min(lo, t.state.psi * kRadToDeg);
+      hi = std::max(hi, t.state.psi * kRadToDeg);
+      const double r = t.state.r * kRadToDeg;
+      ++bins[std::min(7, static_cast<int>(std::abs(r) / 10.0))];
+      left += r < -10.0;
+      right += r > 10.0;
+    }
+    CHECK(hi - lo > 360.0);
+    // Each of 0-10, 10-20, 20-30, 30-40 deg/s holds at least 5 % of the mission.
+    for (int b = 0; b < 4; ++b) CHECK(bins[b] > static_cast<int>(m.truth.size()) / 20);
+    CHECK(left > static_cast<int>(m.truth.size()) / 5);
+    CHECK(right > static_cast<int>(m.truth.size()) / 5);
+  }
+}
+
+TEST_CASE("the sysid plan is the same for a seed and another for another seed",
+          "[sample_missions][plans][sysid]") {
+  const auto a = sm::make_sysid_plan(1);
+  const auto b = sm::make_sysid_plan(1);
+  const auto c = sm::make_sysid_plan(2);
+  auto values = [](const sm::Schedule& s) {
+    std::vector<std::pair<double, double>> v;
+    for (const auto& e : s) v.emplace_back(e.at_s, e.value);
+    return v;
+  };
+  CHECK(values(a.yaw_nm) == values(b.yaw_nm));
+  CHECK(values(a.heave_n) == values(b.heave_n));
+  CHECK(values(a.surge_n) == values(b.surge_n));
+  CHECK(values(a.yaw_nm) != values(c.yaw_nm));
+  CHECK(values(a.heave_n) != values(c.heave_n));
+  // Switching times on several scales: dwells from under a second to several seconds.
+  double shortest = 1e9, longest = 0;
+  for (std::size_t i = 1; i + 1 < a.yaw_nm.size(); ++i) {
+    const double dwell = a.yaw_nm[i].at_s - a.yaw_nm[i - 1].at_s;
+    shortest = std::min(shortest, dwell);
+    longest = std::max(longest, dwell);
+  }
+  CHECK(shortest < 0.5);
+  CHECK(longest > 4.0);
+}
+
+TEST_CASE("each mission says which axes ran under the autopilot",
+          "[sample_missions][plans][sysid]") {
+  using anemone::logger::ControlMode;
+  sm::SimulationOptions o;
+  o.duration_s = 5.0;
+  for (auto kind : {sm::PlanKind::Transit, sm::PlanKind::Approach}) {
+    const auto m = sm::simulate_plan(kind, o);
+    REQUIRE(m.axis_control.size() == 3);
+    CHECK(m.axis_control[0].axis == "surge");
+    CHECK(m.axis_control[0].mode == ControlMode::Pilot);
+    CHECK(m.axis_control[1].axis == "depth");
+    CHECK(m.axis_control[1].mode == ControlMode::Autopilot);
+    CHECK(m.axis_control[2].axis == "heading");
+    CHECK(m.axis_control[2].mode == ControlMode::Autopilot);
+  }
+  const auto m = sm::simulate_plan(sm::PlanKind::Sysid, o);
+  REQUIRE(m.axis_control.size() == 3);
+  for (const auto& a : m.axis_control) CHECK(a.mode == ControlMode::OpenLoop);
+  CHECK_THAT(m.axis_control[1].note, Catch::Contains("outside 2-20 m: never"));
+  // After an override the note says how long the depth was closed loop.
+  sm::SysidPilot pilot(sm::make_sysid_plan(1), sm::RovParameters{});
+  sm::Observation deep;
+  deep.estimate.depth = 25.0;
+  for (int k = 0; k < 10; ++k) pilot.command(deep, 0.02);
+  CHECK_THAT(pilot.axis_control()[1].note, Catch::Contains("1 times, 0.2 s closed loop"));
+}
+
 TEST_CASE("a duration longer than the plan holds its last setpoints", "[sample_missions][plans]") {
   auto o = quiet_options();
   const double plan_length = sm::make_plan(sm::PlanKind::Transit, 1).duration_s;
@@ -332,6 +506,19 @@ TEST_CASE("a duration longer than the plan holds its last setpoints", "[sample_m
   CHECK(std::abs(end.state.u) < 0.01);
   CHECK(end.state.depth ==
         Approx(sm::make_plan(sm::PlanKind::Transit, 1).depth_m.back().value).margin(0.3));
+}
+
+TEST_CASE("a sysid mission longer than its plan holds the trim after the trial",
+          "[sample_missions][plans][sysid]") {
+  auto o = quiet_options();
+  const sm::SysidPlan plan = sm::make_sysid_plan(1);
+  o.duration_s = plan.duration_s + 30.0;
+  const auto m = sm::simulate_plan(sm::PlanKind::Sysid, o);
+  const auto& end = m.truth.back();
+  CHECK(end.applied.tau_x == 0.0);
+  CHECK(end.applied.tau_z == sm::RovParameters{}.buoyancy_n);
+  CHECK(end.applied.tau_n == 0.0);
+  CHECK(std::abs(end.state.w) < 0.01);
 }
 
 TEST_CASE("invalid simulation options are refused with a reason", "[sample_missions][simulator]") {
