@@ -85,7 +85,7 @@ Plan make_plan(PlanKind kind, std::uint64_t seed);
 // Each sequence is an APRBS: a level held for a dwell time, then the next, log-uniform
 // magnitudes with a random sign (or zero, about one step in ten), log-uniform dwell times.
 // Levels and dwell ranges (README "The plans"):
-// - surge tau_x: uniform in [-50, 90] N, dwell 1 to 10 s (about 0.5 s time constant: each
+// - surge tau_x: |tau_x| in [5, 90] N, dwell 1 to 10 s (time constant 0.1 to 1.5 s: each
 //   step settles);
 // - heave: tau_z = B_net + offset, |offset| in [2, 35] N, dwell 0.5 to 10 s. The sequence is
 //   designed around the buoyancy trim: while drawing it, the depth the model predicts (steady
@@ -94,8 +94,8 @@ Plan make_plan(PlanKind kind, std::uint64_t seed);
 //   only the unmodelled disturbance can carry it to the safety band;
 // - yaw tau_N: |level| in [0.05, 1.2] N m (10 to 51 deg/s; the autopilot of the other plans
 //   uses up to 0.9 N m), dwell 0.3 to 6 s, the predicted unwrapped heading kept within
-//   +-360 deg of the start (two turns each way: every heading is visited, without the unbounded
-//   drift a free yaw axis would have).
+//   +-360 deg of the start (every heading is visited). The yaw disturbance, as strong as the
+//   small levels, still carries the real heading further: a free yaw axis wanders.
 // All levels are far inside the thruster limits (RovParameters), which the tests check.
 struct SysidPlan {
   std::uint64_t seed = 0;
