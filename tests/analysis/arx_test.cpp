@@ -265,3 +265,51 @@ TEST_CASE("ARX refuses training segments too short for its orders", "[analysis][
   bad.na_max = 0;
   CHECK_THROWS_AS(bad.validate(), anemone::Error);
 }
+
+TEST_CASE("under the disturbance predictor ARX predicts each window from the measured past",
+          "[analysis][arx][evaluation][disturbance]") {
+  aa::ArxModel m;
+  m.inputs = 1;
+  aa::ArxChannel ch;
+  ch.orders = {1, 1, 1};
+  ch.a = Eigen::VectorXd::Constant(1, -0.5);
+  ch.b = Eigen::MatrixXd::Constant(1, 1, 2.0);
+  ch.c = 1.0;
+  m.channels.push_back(ch);
+  Eigen::MatrixXd u(6, 1), y(6, 1);
+  u << 1, 2, 3, 4, 5, 6;
+  y << 10, 0, 0, 20, 0, 0;
+  // h = 3: window [0,3) from y(0) = 10: 10, 8, 9; window [3,6) from the measured y(3) = 20:
+  // 20, 0.5 * 20 + 2 * 4 + 1 = 19, 0.5 * 19 + 2 * 5 + 1 = 20.5.
+  const Eigen::MatrixXd p = aa::predict_arx_windows(m, u, y, 3);
+  const double expected[] = {10, 8, 9, 20, 19, 20.5};
+  for (Eigen::Index k = 0; k < 6; ++k) CHECK(p(k, 0) == expected[k]);
+  // The first window is the free run; h <= 0 is the free run.
+  CHECK(aa::predict_arx_windows(m, u, y, 0) == aa::simulate_arx(m, u, y));
+  // In evaluate(): the arx baseline is this predictor, hold is unchanged, under disturbance.
+  aa::BaselineModels baselines;
+  baselines.arx = m;
+  aa::EvaluationInput in;
+  in.outputs = {{"y", "", false}};
+  in.input_names = {"u"};
+  in.inputs = {u};
+  in.measured = {y};
+  in.model = {Eigen::MatrixXd::Zero(6, 1)};
+  aa::EvaluationOptions opt;
+  opt.protocol.rate_hz = 1.0;
+  opt.protocol.horizon_s = 3.0;
+  opt.residual_tests = false;
+  const aa::EvaluationReport anchored = aa::evaluate(in, baselines, opt);
+  opt.protocol.predictor = aa::Predictor::Disturbance;
+  const aa::EvaluationReport predicted = aa::evaluate(in, baselines, opt);
+  REQUIRE(predicted.baselines.back().name == "arx");
+  CHECK(predicted.predictor == aa::Predictor::Disturbance);
+  CHECK(predicted.past_s == 3.0);
+  // Errors of the k-step predictor: 0, 8, 9 | 0, 19, 20.5.
+  const double rmse = std::sqrt((64.0 + 81.0 + 361.0 + 420.25) / 6.0);
+  CHECK_THAT(predicted.baselines.back().outputs[0].metrics.rmse, WithinRel(rmse, 1e-12));
+  CHECK(anchored.baselines.back().outputs[0].metrics.rmse !=
+        predicted.baselines.back().outputs[0].metrics.rmse);
+  CHECK(predicted.baselines[0].outputs[0].metrics.rmse ==
+        anchored.baselines[0].outputs[0].metrics.rmse);
+}

@@ -302,3 +302,42 @@ TEST_CASE("the predictions CSV reads back to the same metrics bit for bit",
   CHECK(aa::channel_metrics(as_vec(hm), as_vec(hr), true).rmse == pooled[1].rmse);
   CHECK(aa::channel_metrics(as_vec(hm), as_vec(hr), true).fit_pct == pooled[1].fit_pct);
 }
+
+TEST_CASE("the disturbance predictor holds the model's error rate over the past (worked example)",
+          "[analysis][evaluation][disturbance]") {
+  // docs/evaluation.md: y(k) = k^2, y_model(k) = 10 k, 10 samples, h = 4, a past of 4 samples.
+  // Window [4,8): e(j) = y - y_model = 0 -9 -16 -21 -24 for j = 0..4, slope -6; window [8,10):
+  // e = -24 -25 -24 -21 -16 for j = 4..8, slope 2; the first window has no past: slope 0.
+  Eigen::MatrixXd rate;
+  const Eigen::MatrixXd rep = aa::anchor_with_disturbance(squares(10), ramp(10, 10.0), 4, 4, &rate);
+  const double expected[] = {0, 10, 20, 30, 16, 20, 24, 28, 64, 76};
+  const double slopes[] = {0, 0, 0, 0, -6, -6, -6, -6, 2, 2};
+  for (Eigen::Index k = 0; k < 10; ++k) {
+    INFO("k = " << k);
+    CHECK_THAT(rep(k, 0), WithinAbs(expected[k], kExact));
+    CHECK_THAT(rate(k, 0), WithinAbs(slopes[k], kExact));
+  }
+  // A model whose error grows at a constant rate is corrected exactly after the first window.
+  const Eigen::MatrixXd measured = ramp(12, 3.0);
+  const Eigen::MatrixXd exact = aa::anchor_with_disturbance(measured, ramp(12, 1.0), 4, 3);
+  CHECK((exact - measured).bottomRows(8).cwiseAbs().maxCoeff() < kExact);
+  // Through the protocol: the rate in units per second, in the CSV, and the baselines unchanged.
+  aa::ProtocolOptions o;
+  o.rate_hz = 2.0;
+  o.horizon_s = 2.0;  // 4 samples; the past defaults to the horizon
+  o.predictor = aa::Predictor::Disturbance;
+  CHECK(o.past_samples() == 4);
+  const aa::ProtocolOutput out = aa::apply_protocol({squares(10)}, {ramp(10, 10.0)}, o);
+  REQUIRE(out.disturbance.size() == 1);
+  CHECK_THAT(out.disturbance[0](5, 0), WithinAbs(-12.0, kExact));  // -6 per sample at 2 Hz
+  CHECK_THAT(out.reported[0](9, 0), WithinAbs(76.0, kExact));
+  std::ostringstream csv;
+  aa::write_predictions_csv(csv, {"y"}, {0}, {0.0}, 2.0, {squares(10)}, out);
+  CHECK(csv.str().rfind("segment,time_s,warmup,y,y_model,y_disturbance\n0,0,0,0,0,0\n", 0) == 0);
+  o.past_s = 1.0;
+  CHECK(o.past_samples() == 2);
+  o.horizon_s = aa::kInfiniteHorizon;
+  CHECK_FALSE(o.disturbance());  // free run: nothing to predict from the past
+  CHECK(aa::parse_predictor("anchor") == aa::Predictor::Anchor);
+  CHECK_THROWS_AS(aa::parse_predictor("kalman"), anemone::Error);
+}
