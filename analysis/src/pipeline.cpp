@@ -722,6 +722,10 @@ TrainJob make_train_job(const TrainOptionValues& given) {
         "--init random)");
   }
   o.Validate();
+  const TrainOptionValues chosen = with_recipe(given);
+  job.grow_budget = job.trainer == TrainerKind::Batch && o.optimizer == OptimizerKind::Adam &&
+                    !chosen.contains("epochs") && !chosen.contains("patience") &&
+                    !chosen.contains("max-steps");
   return job;
 }
 
@@ -789,6 +793,22 @@ ModelFile new_model(const TrainJob& job, const SequenceSet& data,
   model.spec = network_spec(job);
   model.normalization =
       Normalization::Fit(data.inputs, data.outputs, data.input_channels, data.output_channels);
+  if (job.grow_budget) {
+    // Long data: the budget in optimizer steps (kLongDataStepsPerEpoch).
+    const auto windows = static_cast<Index>(
+        split_data(normalized_sequences(data, model.normalization), model.options).windows.size());
+    const Index batch = model.options.batch_windows == 0
+                            ? windows
+                            : std::min<Index>(model.options.batch_windows, windows);
+    const Index steps = batch > 0 ? (windows + batch - 1) / batch : 0;
+    if (steps >= kLongDataStepsPerEpoch) {
+      model.options.min_steps = std::max(model.options.min_steps, kLongDataMinSteps);
+      model.options.patience_steps = std::max(model.options.patience_steps, kLongDataPatienceSteps);
+      model.info["budget"] = {{"steps_per_epoch", steps},
+                              {"min_steps", model.options.min_steps},
+                              {"patience_steps", model.options.patience_steps}};
+    }
+  }
   // Baselines are fitted now, on the same training data in physical units, and travel with the
   // model so that every evaluation can show them.
   model.info["baselines"] = baselines_json
@@ -1185,8 +1205,15 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
   for (const std::string& recipe : candidates) {
     TrainOptionValues options = given;
     options["recipe"] = recipe;
+    // The start's candidates stop on their fold's validation tail, not on folds of their own
+    // (--cv-folds auto would train each candidate four times on short folds): both candidates
+    // are judged alike, at a quarter of the cost.
+    if (!recipes) options.try_emplace("cv-folds", "0");
     TrainJob job = make_train_job(options);
     job.options.threads = threads;
+    // The folds keep the epochs' budget on long data (kLongDataStepsPerEpoch): the candidates are
+    // compared at a bounded cost, and the final run alone grows its budget.
+    job.grow_budget = false;
     RecipeChoice::Score score{recipe, {}, 0.0, {}};
     std::vector<std::vector<double>> per_output(data.output_channels.size());
     for (int f = 0; f < folds.folds(); ++f) {

@@ -98,6 +98,15 @@ std::vector<std::string> split_option_list(std::string_view text);
 constexpr Index kAutoMinSteps = 3000;
 constexpr Index kAutoPatienceSteps = 500;
 
+// Budgets that grow with the data (docs/engine.md, "Training budget"): when the command gives
+// none of --epochs, --patience and --max-steps and an epoch of the batch trainer's Adam is at
+// least kLongDataStepsPerEpoch optimizer steps (long data: about 40,000 samples and more at the
+// default window and batch), the run lasts up to kLongDataMinSteps steps and waits
+// kLongDataPatienceSteps steps for an improvement, instead of 300 and 40 epochs.
+constexpr Index kLongDataStepsPerEpoch = 5;
+constexpr Index kLongDataMinSteps = 20000;
+constexpr Index kLongDataPatienceSteps = 2000;
+
 // ---- Recipes (docs/engine.md, "Recipes") ----
 //
 // `train --recipe linear` is the options' own defaults (the linear start); `--recipe poles` the
@@ -166,6 +175,9 @@ struct TrainJob {
   TrainerKind trainer = TrainerKind::Batch;
   OnlineOptions online;
   TrainOptions options;  // horizon in samples is set by new_model() from horizon_s and the rate
+  // No --epochs, --patience or --max-steps given: new_model() grows the budget on long data
+  // (kLongDataStepsPerEpoch).
+  bool grow_budget = false;
 };
 TrainJob make_train_job(const TrainOptionValues& given);
 
