@@ -43,6 +43,9 @@ std::string find_samples() {
   return "sample_missions";  // prepare() says it is not there
 }
 
+// The test missions, flown under the autopilot and recorded live; the model trains on sysid.
+const std::vector<std::string> kTests = {"approach", "transit"};
+
 class Demo {
  public:
   Demo(const Context& ctx, const DemoArgs& args)
@@ -53,18 +56,27 @@ class Demo {
   void run() {
     prepare();
     const auto start = std::chrono::steady_clock::now();
-    for (const std::string plan : {"transit", "approach"}) record(plan);
-    for (const std::string plan : {"transit", "approach"}) {
+    // The missions flown under the autopilot are recorded live; the identification trial is
+    // written into the database directly (simulate --mission), which also stores how each axis
+    // was commanded (axis_control; a UDP stream carries no such record).
+    for (const std::string& plan : kTests) record(plan);
+    std::vector<std::string> sysid = {
+        "simulate", "--plan", "sysid", "--mission", "sysid", "--seed", std::to_string(args_.seed),
+        "--json"};
+    if (args_.quick) sysid.insert(sysid.end(), {"--duration", "60"});
+    step("simulate_sysid", sysid);
+    for (const std::string plan : {"sysid", "transit", "approach"}) {
       step("sync_" + plan, {"sync", "--mission", plan, "--rate", format_double(args_.rate),
                             "--derive", "depth_rate,heading_rate", "--json"});
       step("export_" + plan, {"export", "--mission", plan, "--format", "csv", "--out",
                               (out_ / (plan + "_dataset.csv")).string()});
     }
-    // Identify the vehicle: train on the transit, test on the approach (the paper's split).
-    const std::string model = (out_ / "transit.model").string();
+    // Identify the vehicle on the open-loop trial, test it on the missions flown under the
+    // autopilot (closed loop: tau_N mirrors the yaw disturbance the autopilot cancels).
+    const std::string model = (out_ / "sysid.model").string();
     std::vector<std::string> train = {"train",
                                       "--mission",
-                                      "transit",
+                                      "sysid",
                                       "--rate",
                                       format_double(args_.rate),
                                       "--horizon",
@@ -78,14 +90,17 @@ class Demo {
     step("train", train);
     // Positions are judged at a finite horizon: heading and depth integrate the rates, so a free
     // run of them drifts without bound (docs/evaluation.md).
-    step("eval_h5", {"eval", "--model", model, "--mission", "approach", "--horizon", "5", "--json",
-                     "--export-predictions", (out_ / "predictions_h5.csv").string()});
+    for (const std::string& test : kTests) {
+      step("eval_h5_" + test,
+           {"eval", "--model", model, "--mission", test, "--horizon", "5", "--json",
+            "--export-predictions", (out_ / ("predictions_h5_" + test + ".csv")).string()});
+    }
     // Free-run simulation is judged on the rates, which do not integrate: a second model of
     // depth_rate and heading_rate (derived by the synchronizer) from the same controls.
-    const std::string rates = (out_ / "transit_rates.model").string();
+    const std::string rates = (out_ / "sysid_rates.model").string();
     std::vector<std::string> train_rates = {"train",
                                             "--mission",
-                                            "transit",
+                                            "sysid",
                                             "--rate",
                                             format_double(args_.rate),
                                             "--outputs",
@@ -97,10 +112,13 @@ class Demo {
                                             "--json"};
     if (args_.quick) train_rates.insert(train_rates.end(), {"--epochs", "20"});
     step("train_rates", train_rates);
-    step("eval_hinf", {"eval", "--model", rates, "--mission", "approach", "--horizon", "inf",
-                       "--json", "--export-predictions", (out_ / "predictions_hinf.csv").string()});
+    for (const std::string& test : kTests) {
+      step("eval_hinf_" + test,
+           {"eval", "--model", rates, "--mission", test, "--horizon", "inf", "--json",
+            "--export-predictions", (out_ / ("predictions_hinf_" + test + ".csv")).string()});
+    }
     step("model_show", {"model", "show", model});
-    // An architecture sweep on the recorded missions, the same split (small.toml finds them by
+    // An architecture sweep on the same missions and the same split (small.toml finds them by
     // name and imports nothing).
     step("sweep_run", {"sweep", "run", sweep_spec(), "--workers", "2", "--json"});
     step("sweep_results", {"sweep", "results", "--csv", (out_ / "sweep_trials.csv").string()});
@@ -167,7 +185,8 @@ class Demo {
                                     "--udp",
                                     address,
                                     "--speed",
-                                    format_double(args_.speed)};
+                                    format_double(args_.speed),
+                                    "--json"};  // its summary holds the plan's axis_control
     if (args_.quick) sim.insert(sim.end(), {"--duration", "60"});
     try {
       step("simulate_" + plan, sim);
@@ -214,21 +233,19 @@ class Demo {
     return file.string();
   }
 
-  // What the demo found, in a few lines: the model beside the baselines at 5 s, where a
-  // baseline wins, and the sweep's best configuration.
+  // What the demo found, in a few lines: the model beside the baselines at 5 s on each test
+  // mission, where a baseline wins and why when the autopilot held the heading, and the sweep's
+  // best configuration.
   void summary() const {
-    auto read_json = [&](const std::string& name) {
-      std::ifstream in(out_ / "logs" / (name + ".out"), std::ios::binary);
-      return nlohmann::json::parse(in, nullptr, false);
-    };
-    std::cout << "\nsummary: recorded transit and approach live over UDP; trained on the "
-                 "transit, tested on the approach\n";
-    const auto eval = read_json("eval_h5");
-    if (eval.is_object() && eval.contains("outputs")) {
+    std::cout << "\nsummary: recorded transit and approach live over UDP and simulated the sysid "
+                 "trial (open loop); trained on sysid, tested on the approach and the transit\n";
+    for (const std::string& test : kTests) {
+      const auto eval = read_json("eval_h5_" + test);
+      if (!eval.is_object() || !eval.contains("outputs")) continue;
       for (const auto& [channel, m] : eval["outputs"].items()) {
         const double net = m.value("rmse", NAN);
-        std::string line = "  5 s ahead, " + channel + ": network RMSE " + format_fixed(net, 3) +
-                           " " + m.value("unit", "");
+        std::string line = "  " + test + ", 5 s ahead, " + channel + ": network RMSE " +
+                           format_fixed(net, 3) + " " + m.value("unit", "");
         std::string winners;
         for (const char* b : {"hold", "arx"}) {
           const auto& bm = eval["baselines"][b][channel];
@@ -245,15 +262,19 @@ class Demo {
                                 std::string(": the network adds nothing here)"))
                   << '\n';
       }
+      const std::string held = autopilot_line(test);
+      if (!held.empty()) std::cout << "  " << held << '\n';
     }
-    const auto free_run = read_json("eval_hinf");
-    if (free_run.is_object() && free_run.contains("outputs")) {
+    for (const std::string& test : kTests) {
+      const auto free_run = read_json("eval_hinf_" + test);
+      if (!free_run.is_object() || !free_run.contains("outputs")) continue;
       for (const auto& [channel, m] : free_run["outputs"].items()) {
         const double net = m.value("rmse", NAN);
         const double hold = free_run["baselines"]["hold"][channel].value("rmse", NAN);
-        std::cout << "  free run, " << channel << ": network RMSE " << format_fixed(net, 3) << " "
-                  << m.value("unit", "") << ", hold " << format_fixed(hold, 3)
-                  << (hold < net ? " (hold wins)" : " (the network wins)") << '\n';
+        std::cout << "  " << test << ", free run, " << channel << ": network RMSE "
+                  << format_fixed(net, 3) << " " << m.value("unit", "") << ", hold "
+                  << format_fixed(hold, 3) << (hold < net ? " (hold wins)" : " (the network wins)")
+                  << '\n';
       }
     }
     std::cout << "  positions are read 5 s ahead and rates in free run: heading and depth "
@@ -262,10 +283,47 @@ class Demo {
     std::ifstream results(out_ / "logs" / "sweep_results.out", std::ios::binary);
     std::string line;
     for (int i = 0; i < 3 && std::getline(results, line); ++i) std::cout << "  " << line << '\n';
-    std::cout << "  files: " << (out_ / "transit.model").string() << ", predictions_h*.csv, "
+    std::cout << "  files: " << (out_ / "sysid.model").string() << ", predictions_h*.csv, "
               << (out_ / "sweep_trials.csv").string() << "; reports in "
               << (out_ / "report_model").string() << "/ and " << (out_ / "report_sweep").string()
               << "/ (report.html, report.pdf, ...)\n";
+  }
+
+  nlohmann::json read_json(const std::string& name) const {
+    std::ifstream in(out_ / "logs" / (name + ".out"), std::ios::binary);
+    return nlohmann::json::parse(in, nullptr, false);
+  }
+
+  // One line when the test mission's heading was held by the autopilot, else empty. How each
+  // axis was commanded comes from the mission's axis_control (missions --json), and for a
+  // mission recorded over UDP, which carries none, from the simulator's summary of the plan it
+  // streamed (simulate --json).
+  std::string autopilot_line(const std::string& mission) const {
+    nlohmann::json axes;
+    std::string source = "the mission's axis_control";
+    const auto missions = read_json("missions");
+    if (missions.is_object() && missions["missions"].is_array()) {
+      for (const auto& m : missions["missions"]) {
+        if (m.value("name", "") == mission && m["axis_control"].is_array())
+          axes = m["axis_control"];
+      }
+    }
+    if (!axes.is_array() || axes.empty()) {
+      const auto sim = read_json("simulate_" + mission);
+      if (sim.is_object() && sim["axis_control"].is_array()) axes = sim["axis_control"];
+      source = "the simulator's axis_control of the plan it sent: a UDP recording has none";
+    }
+    if (!axes.is_array()) return "";
+    for (const auto& a : axes) {
+      if (!a.is_object() || a.value("axis", "") != "heading" || a.value("mode", "") != "autopilot")
+        continue;
+      const std::string note = a.value("note", "");
+      return mission + ": heading held by the autopilot (" + (note.empty() ? "" : note + ", ") +
+             source +
+             "), so hold is the honest bar there: an input-output model predicts the turns the "
+             "thrust would cause, which the autopilot cancels";
+    }
+    return "";
   }
 
   void write_log(const std::string& name, const std::string& text) {
@@ -296,9 +354,11 @@ void register_demo(CLI::App& app, Context& ctx) {
   auto* cmd = app.add_subcommand(
       "demo",
       "Run the whole pipeline on the bundled sample missions into a folder: record the "
-      "simulated transit and approach live over UDP (a real recorder process), synchronize, "
-      "export, train a dynamic network on the transit and evaluate it on the approach, then run "
-      "the small architecture sweep (sample_missions/sweeps/small.toml) on them. The folder "
+      "simulated transit and approach live over UDP (a real recorder process), simulate the "
+      "open-loop identification trial (sysid) into the database, synchronize, export, train a "
+      "dynamic network on sysid and evaluate it on the approach and the transit (the summary "
+      "says where the autopilot held the heading, so that hold is the honest bar there), then "
+      "run the small architecture sweep (sample_missions/sweeps/small.toml) on them. The folder "
       "gets its own database (replaced on each run) and logs/.");
   cmd->add_option("--out", args.out, "Output folder")->type_name("DIR");
   cmd->add_option("--samples", args.samples,
@@ -310,7 +370,7 @@ void register_demo(CLI::App& app, Context& ctx) {
   cmd->add_option("--seed", args.seed, "Simulator seed")->check(kSeed);
   cmd->add_option("--speed", args.speed, "Replay speed of the simulated missions over UDP");
   cmd->add_option("--rate", args.rate, "Dataset grid rate in Hz");
-  cmd->add_flag("--quick", args.quick, "Shorter missions (60 s) and sweep trials, for tests");
+  cmd->add_flag("--quick", args.quick, "Shorter missions (60 s each) and sweep trials, for tests");
   cmd->callback([&ctx] { Demo(ctx, args).run(); });
 }
 

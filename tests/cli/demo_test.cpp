@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -52,38 +53,79 @@ TEST_CASE("a negative or oversized seed is refused, not wrapped to 2^64 - 1", "[
   CHECK_FALSE(std::filesystem::exists(dir / "a.db"));
 }
 
-TEST_CASE("the demo records both sample missions live and synchronizes them", "[cli][demo][slow]") {
+namespace {
+
+// One quick demo, run once for the test cases that read it (a run takes half a minute).
+struct DemoRun {
   anemone::test::TempDir dir;
-  auto out = dir / "demo";
-  // Run from a folder outside the checkout: the sample missions are found beside the binary.
-  const auto cwd = std::filesystem::current_path();
-  std::filesystem::current_path(dir.path());
-  auto r = run_anemone({"demo", "--out", out.string(), "--quick"});
-  std::filesystem::current_path(cwd);
+  std::filesystem::path out = dir / "demo";
+  anemone::test::RunResult result;
+  DemoRun() {
+    // Run from a folder outside the checkout: the sample missions are found beside the binary.
+    const auto cwd = std::filesystem::current_path();
+    std::filesystem::current_path(dir.path());
+    result = run_anemone({"demo", "--out", out.string(), "--quick"});
+    std::filesystem::current_path(cwd);
+  }
+};
+
+const DemoRun& demo_run() {
+  static const DemoRun run;
+  return run;
+}
+
+}  // namespace
+
+TEST_CASE(
+    "the demo records the missions flown under the autopilot live, simulates the sysid trial, "
+    "trains on it and tests on the others",
+    "[cli][demo][slow]") {
+  const auto& out = demo_run().out;
+  const auto& r = demo_run().result;
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   auto missions = run_anemone({"--db", (out / "anemone.db").string(), "missions", "--json"});
   REQUIRE(missions.exit_code == 0);
   auto j = nlohmann::json::parse(missions.out);
-  REQUIRE(j["missions"].size() == 2);
+  REQUIRE(j["missions"].size() == 3);
+  std::map<std::string, nlohmann::json> by_name;
   for (const auto& m : j["missions"]) {
+    by_name[m["name"].get<std::string>()] = m;
     CHECK(m["state"] == "closed");
     // 60 s of control at 50 Hz plus state at 20 Hz: nothing lost on loopback.
     CHECK(m["samples"].get<long long>() >= 60 * 70 - 10);
   }
+  // The trial was written by simulate --mission, which stores how each axis was commanded; a
+  // UDP recording carries no such record.
+  REQUIRE(by_name.count("sysid") == 1);
+  const auto& sysid_axes = by_name["sysid"]["axis_control"];
+  REQUIRE(sysid_axes.size() == 3);
+  for (const auto& a : sysid_axes) CHECK(a["mode"] == "open_loop");
   for (const char* plan : {"transit", "approach"}) {
+    INFO(plan);
+    REQUIRE(by_name.count(plan) == 1);
+    CHECK(by_name[plan]["axis_control"].empty());
+  }
+  for (const char* plan : {"sysid", "transit", "approach"}) {
     auto sync = nlohmann::json::parse(
         anemone::test::read_file(out / "logs" / (std::string("sync_") + plan + ".out")));
     CHECK(sync["samples"].get<long long>() > 0);
     CHECK(std::filesystem::file_size(out / (std::string(plan) + "_dataset.csv")) > 1000);
   }
-  // A model was trained on the transit and evaluated on the approach beside the baselines.
-  auto eval = nlohmann::json::parse(anemone::test::read_file(out / "logs" / "eval_h5.out"));
-  CHECK(eval["horizon_s"] == 5.0);
-  CHECK(eval["outputs"]["depth"]["rmse"].get<double>() > 0);
-  CHECK(eval["baselines"]["arx"]["heading"]["rmse"].get<double>() > 0);
-  CHECK(std::filesystem::file_size(out / "predictions_hinf.csv") > 1000);
-  // Then the small sweep on the recorded missions: every trial done, none failed.
+  // A model was trained on sysid and evaluated on each test mission beside the baselines.
+  CHECK(anemone::test::read_file(out / "logs" / "model_show.out")
+            .find("trained on mission(s) sysid ") != std::string::npos);
+  for (const char* test : {"approach", "transit"}) {
+    INFO(test);
+    auto eval = nlohmann::json::parse(
+        anemone::test::read_file(out / "logs" / (std::string("eval_h5_") + test + ".out")));
+    CHECK(eval["horizon_s"] == 5.0);
+    CHECK(eval["outputs"]["depth"]["rmse"].get<double>() > 0);
+    CHECK(eval["baselines"]["arx"]["heading"]["rmse"].get<double>() > 0);
+    CHECK(std::filesystem::file_size(out / (std::string("predictions_hinf_") + test + ".csv")) >
+          1000);
+  }
+  // Then the small sweep on the same missions: every trial done, none failed.
   auto sweep = nlohmann::json::parse(anemone::test::read_file(out / "logs" / "sweep_run.out"));
   CHECK(sweep["done"] == 12);
   CHECK(sweep["failed"] == 0);
@@ -93,6 +135,39 @@ TEST_CASE("the demo records both sample missions live and synchronizes them", "[
     CHECK(std::filesystem::file_size(out / report / "report.html") > 1000);
     CHECK(std::filesystem::file_size(out / report / "report.pdf") > 1000);
   }
+}
+
+TEST_CASE(
+    "the demo's summary says, once per test mission, that the autopilot held its heading, and "
+    "where it read that",
+    "[cli][demo][slow]") {
+  const auto& out = demo_run().out;
+  const auto& r = demo_run().result;
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  // The missions recorded over UDP have no axis_control: the line names the simulator's record
+  // of the plan it streamed (simulate --json), which says the autopilot flew heading.
+  for (const char* test : {"approach", "transit"}) {
+    INFO(test);
+    const auto sim = nlohmann::json::parse(
+        anemone::test::read_file(out / "logs" / (std::string("simulate_") + test + ".out")));
+    bool autopilot = false;
+    for (const auto& a : sim["axis_control"])
+      autopilot = autopilot || (a["axis"] == "heading" && a["mode"] == "autopilot");
+    CHECK(autopilot);
+    const std::string line =
+        std::string("  ") + test +
+        ": heading held by the autopilot (heading PD, the simulator's axis_control of the plan it "
+        "sent: a UDP recording has none), so hold is the honest bar there: an input-output "
+        "model predicts the turns the thrust would cause, which the autopilot cancels\n";
+    const auto at = r.out.find(line);
+    CHECK(at != std::string::npos);
+    CHECK(r.out.find(line, at + 1) == std::string::npos);  // once
+    // Right after that mission's 5 s lines, before the free run.
+    CHECK(at < r.out.find("free run"));
+  }
+  // The training mission is not a test mission: no line for it, though it is in the database.
+  CHECK(r.out.find("sysid: heading") == std::string::npos);
 }
 
 namespace {

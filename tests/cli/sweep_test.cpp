@@ -31,6 +31,32 @@ std::filesystem::path small_spec() {
   return anemone::test::source_dir() / "sample_missions/sweeps/small.toml";
 }
 
+// Replaces every occurrence of `from` in `text` (at least one) by `to`.
+void replace_all(std::string& text, const std::string& from, const std::string& to) {
+  REQUIRE(text.find(from) != std::string::npos);
+  for (auto at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size()))
+    text.replace(at, from.size(), to);
+}
+
+// small.toml as `name` in `dir`, its relative paths made absolute, with `epochs` epochs per trial
+// instead of its 3000: these tests check the sweep machinery, not the science, and a full trial
+// on the 400 s sysid trial costs about 2.4 times one on the transit (that choice of start
+// included), so the spec as shipped would add minutes to CI.
+std::filesystem::path small_copy(
+    const std::filesystem::path& dir, const std::string& name, const std::string& epochs,
+    const std::vector<std::pair<std::string, std::string>>& more = {}) {
+  std::string text = anemone::test::read_file(small_spec());
+  replace_all(text, "epochs = 3000", "epochs = " + epochs);
+  for (const auto& [from, to] : more) replace_all(text, from, to);
+  const auto samples = anemone::test::source_dir() / "sample_missions";
+  replace_all(text, "../mappings/", (samples / "mappings").string() + "/");
+  for (const std::string m : {"sysid", "transit", "approach"})
+    replace_all(text, "\"../" + m + "\"", "\"" + (samples / m).string() + "\"");
+  const auto spec = dir / name;
+  anemone::test::write_file(spec, text);
+  return spec;
+}
+
 // The [[data.import]] entries of the committed sample missions, for a spec's [data] table.
 std::string sample_imports() {
   const std::string missions = (anemone::test::source_dir() / "sample_missions").string();
@@ -81,8 +107,9 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
           "[cli][sweep][slow]") {
   anemone::test::TempDir dir;
   const auto db = dir / "a.db";
-  auto r = run_anemone(
-      {"--db", db.string(), "sweep", "run", small_spec().string(), "--workers", "2", "--json"});
+  const auto spec = small_copy(dir.path(), "small.toml", "1000");
+  auto r =
+      run_anemone({"--db", db.string(), "sweep", "run", spec.string(), "--workers", "2", "--json"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const auto summary = nlohmann::json::parse(r.out);
@@ -96,7 +123,7 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
     CHECK(t["state"] == "done");
     CHECK(t["kernels"].is_string());
     CHECK(t["parameters"].get<int>() > 0);
-    CHECK(t["epochs_run"] == 3000);
+    CHECK(t["epochs_run"] == 1000);
     for (const char* h : {"2", "5"}) {
       for (const char* out : {"depth", "heading"}) {
         for (const char* m : {"rmse", "fit_pct", "nrmse", "max_abs"}) {
@@ -104,13 +131,13 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
         }
       }
     }
-    CHECK(t["train_command"].get<std::string>().rfind("anemone train --mission transit", 0) == 0);
+    CHECK(t["train_command"].get<std::string>().rfind("anemone train --mission sysid", 0) == 0);
   }
   REQUIRE(j["baselines"].size() == 1);
   CHECK(j["baselines"][0]["baselines"]["hold"]["5"]["depth"]["rmse"].is_number());
 
   // Running the finished sweep again trains nothing and prints the same summary.
-  auto again = run_anemone({"--db", db.string(), "sweep", "run", small_spec().string(), "--json"});
+  auto again = run_anemone({"--db", db.string(), "sweep", "run", spec.string(), "--json"});
   INFO(again.err);
   REQUIRE(again.exit_code == 0);
   CHECK(nlohmann::json::parse(again.out) == summary);
@@ -134,10 +161,11 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
   CHECK(html.find(summary["sweep_id"].get<std::string>()) != std::string::npos);
   CHECK(std::filesystem::is_directory(report_dir / "csv"));
   // The seed ensemble beside the per-seed mean: the architecture table's value is what eval of
-  // the two stored models as an ensemble measures (nrmse at 5 s, the mean over the outputs).
+  // the two stored models as an ensemble measures on the test missions pooled (nrmse at 5 s, the
+  // mean over the outputs).
   {
-    std::vector<std::string> eval = {"--db",     db.string(), "eval", "--mission",
-                                     "approach", "--horizon", "5",    "--json"};
+    std::vector<std::string> eval = {"--db",      db.string(), "eval",      "--mission", "approach",
+                                     "--mission", "transit",   "--horizon", "5",         "--json"};
     for (const auto& t : j["trials"]) {
       if (t["configuration"]["hidden"] != "16" || t["configuration"]["P"] != "2") continue;
       const auto file = dir / ("seed" + std::to_string(t["seed"].get<int>()) + ".model");
@@ -146,7 +174,7 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
                   .exit_code == 0);
       eval.insert(eval.end(), {"--model", file.string()});
     }
-    REQUIRE(eval.size() == 8 + 4);
+    REQUIRE(eval.size() == 10 + 4);
     auto ensemble = run_anemone(eval);
     INFO(ensemble.err);
     REQUIRE(ensemble.exit_code == 0);
@@ -198,7 +226,7 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
 
     for (const char* h : {"2", "5"}) {
       auto eval = run_anemone({"--db", db.string(), "eval", "--model", model.string(), "--mission",
-                               "approach", "--horizon", h, "--json"});
+                               "approach", "--mission", "transit", "--horizon", h, "--json"});
       INFO(eval.err);
       REQUIRE(eval.exit_code == 0);
       const auto e = nlohmann::json::parse(eval.out);
@@ -216,9 +244,10 @@ TEST_CASE(
     "worker equals 2",
     "[cli][sweep][slow]") {
   anemone::test::TempDir dir;
+  const auto spec = small_copy(dir.path(), "small.toml", "1000");
   const auto reference_db = dir / "reference.db";
-  auto ref = run_anemone({"--db", reference_db.string(), "sweep", "run", small_spec().string(),
-                          "--workers", "1", "--json"});
+  auto ref = run_anemone(
+      {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "1", "--json"});
   INFO(ref.err);
   REQUIRE(ref.exit_code == 0);
   const auto reference = metrics_by_key(sweep_results(reference_db));
@@ -232,7 +261,7 @@ TEST_CASE(
                                    "--quiet",
                                    "sweep",
                                    "run",
-                                   small_spec().string(),
+                                   spec.string(),
                                    "--workers",
                                    "1",
                                    "--checkpoint-every",
@@ -285,8 +314,8 @@ TEST_CASE(
             run_anemone({"--db", db.string(), "sweep", "status", "--json"}).out)["abandoned"] == 1);
 
   // --lease 3600: the killed trial can only be taken over because its process is dead.
-  auto resumed = run_anemone({"--db", db.string(), "sweep", "run", small_spec().string(),
-                              "--workers", "2", "--lease", "3600", "--json"});
+  auto resumed = run_anemone({"--db", db.string(), "sweep", "run", spec.string(), "--workers", "2",
+                              "--lease", "3600", "--json"});
   INFO(resumed.err);
   REQUIRE(resumed.exit_code == 0);
   CHECK(nlohmann::json::parse(resumed.out)["done"] == 12);
@@ -309,22 +338,10 @@ TEST_CASE("random SIGKILLs of a sweep never lose or duplicate a trial and change
   std::mt19937 rng(seed);
   INFO("ANEMONE_SOAK_SEED=" << seed);
   anemone::test::TempDir dir;
-  // small.toml cut to 4 trials (2 hidden sizes x 2 IIR orders, one seed), 1000 epochs each.
-  std::string text = anemone::test::read_file(small_spec());
-  auto replace = [&](const std::string& from, const std::string& to) {  // every occurrence
-    REQUIRE(text.find(from) != std::string::npos);
-    for (auto at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size()))
-      text.replace(at, from.size(), to);
-  };
-  replace("epochs = 3000", "epochs = 1000");
-  replace("hidden = [\"4\", \"8\", \"16\"]", "hidden = [\"4\", \"8\"]");
-  replace("seeds = [1, 2]", "seeds = [1]");
-  const auto samples = anemone::test::source_dir() / "sample_missions";
-  replace("../mappings/", (samples / "mappings").string() + "/");
-  replace("\"../transit\"", "\"" + (samples / "transit").string() + "\"");
-  replace("\"../approach\"", "\"" + (samples / "approach").string() + "\"");
-  const auto spec = dir / "soak.toml";
-  anemone::test::write_file(spec, text);
+  // small.toml cut to 4 trials (2 hidden sizes x 2 IIR orders, one seed), 400 epochs each.
+  const auto spec = small_copy(dir.path(), "soak.toml", "400",
+                               {{"hidden = [\"4\", \"8\", \"16\"]", "hidden = [\"4\", \"8\"]"},
+                                {"seeds = [1, 2]", "seeds = [1]"}});
 
   const auto reference_db = dir / "reference.db";
   auto ref = run_anemone(
