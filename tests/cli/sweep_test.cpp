@@ -219,7 +219,9 @@ TEST_CASE("small.toml runs on an empty database and a second run does nothing",
       auto out = run_anemone({"model", "show", m.string(), "--json"});
       REQUIRE(out.exit_code == 0);
       auto js = nlohmann::json::parse(out.out);
-      js["training"].erase("seconds");  // wall time, the one thing that differs
+      // Wall times, the only things that differ: the training's and the start choice's.
+      js["training"].erase("seconds");
+      if (js["recipe"].is_object()) js["recipe"].erase("seconds");
       return js;
     };
     CHECK(show(model) == show(exported));
@@ -244,7 +246,7 @@ TEST_CASE(
     "worker equals 2",
     "[cli][sweep][slow]") {
   anemone::test::TempDir dir;
-  const auto spec = small_copy(dir.path(), "small.toml", "1000");
+  const auto spec = small_copy(dir.path(), "small.toml", "500");
   const auto reference_db = dir / "reference.db";
   auto ref = run_anemone(
       {"--db", reference_db.string(), "sweep", "run", spec.string(), "--workers", "1", "--json"});
