@@ -264,10 +264,10 @@ const std::vector<OptionDef>& option_defs() {
         def("linear-outputs", "all|none|CHANNELS", "all",
             "--init linear: the outputs that start from the linear model (a comma list of "
             "--outputs); the others start from the layers' random draw, their linear path "
-            "silent (the layers recipe: none; docs/engine.md, Initialization); not given "
-            "(and no --init, --recipe, --layer-poles, --initial-state or --trainer), train "
-            "chooses per output by cross-validation, leaving one mission or segment out "
-            "(docs/engine.md, Choices)",
+            "silent (the layers recipe: none; docs/engine.md, Initialization); auto: train "
+            "chooses per output between the linear start and the layers alone by "
+            "cross-validation, leaving one mission or segment out (docs/engine.md, Choices; "
+            "measured, not the default)",
             Kind::Names),
         def("optimizer", "KIND", "adam", "adam or lbfgs", Kind::Choice, {"adam", "lbfgs"}),
         def("lr", "NUMBER", format_double(t.lr), "Adam step size", Kind::Number),
@@ -330,8 +330,8 @@ const std::vector<OptionDef>& option_defs() {
                 "with the lowest cross-validated error on the training data (leaving one "
                 "mission or segment out, else " +
                 int_text(kRecipeFolds) +
-                " blocks; a tie keeps linear), else linear with each output's start chosen "
-                "the same way (docs/engine.md, Recipes and Choices)",
+                " blocks; a tie keeps linear), else linear (docs/engine.md, Recipes and "
+                "Choices)",
             Kind::Choice, {"auto", "linear", "poles", "deep", "layers"}),
         def("seed", "INT", "1", "Seed of every random choice", Kind::Seed),
     };
@@ -695,8 +695,9 @@ TrainJob make_train_job(const TrainOptionValues& given) {
         "--initial-state observer needs --init linear (the observer runs the linear "
         "bypass)");
   }
+  // auto: the linear start until choose_recipe() has chosen (start_is_auto()).
   const std::string linear_outputs = v.at("linear-outputs");
-  if (linear_outputs != "all") {
+  if (linear_outputs != "all" && linear_outputs != "auto") {
     if (o.init_kind != InitKind::Linear)
       throw Error("--linear-outputs needs --init linear (it chooses which outputs start linear)");
     const auto names =
@@ -926,7 +927,8 @@ TrainOptionValues warm_start_options(const TrainOptionValues& given, const Model
   if (chosen != from.info.end() && chosen->is_object() && chosen->value("selected", false)) {
     // A start choice picked the outputs that keep the linear start; a recipe choice the recipe.
     if (chosen->value("choice", std::string("recipe")) == "start") {
-      options.try_emplace("linear-outputs", chosen->value("linear_outputs", std::string("all")));
+      if (!given.contains("linear-outputs"))
+        options["linear-outputs"] = chosen->value("linear_outputs", std::string("all"));
     } else {
       options["recipe"] = chosen->value("chosen", std::string("linear"));
     }
@@ -1173,12 +1175,8 @@ ChoiceFolds choice_folds(const SequenceSet& data) {
 }
 
 bool start_is_auto(const TrainOptionValues& given) {
-  const auto recipe = given.find("recipe");
-  if (recipe != given.end() && recipe->second != "auto") return false;
-  for (const char* name : {"init", "linear-outputs", "layer-poles", "initial-state", "trainer"}) {
-    if (given.contains(name)) return false;
-  }
-  return true;
+  const auto outputs = given.find("linear-outputs");
+  return outputs != given.end() && outputs->second == "auto";
 }
 
 RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& data,
@@ -1205,6 +1203,7 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
   for (const std::string& recipe : candidates) {
     TrainOptionValues options = given;
     options["recipe"] = recipe;
+    if (!recipes) options.erase("linear-outputs");  // auto: each candidate's own start
     // The start's candidates stop on their fold's validation tail, not on folds of their own
     // (--cv-folds auto would train each candidate four times on short folds): both candidates
     // are judged alike, at a quarter of the cost.

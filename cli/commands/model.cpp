@@ -211,7 +211,7 @@ an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionV
   ctx.log(recipes ? "choosing the recipe (linear, poles or deep) by " + how +
                         " (--recipe linear|poles|deep skips this)"
                   : "choosing each output's start (the linear start or the layers alone) by " +
-                        how + " (--init, --recipe or --linear-outputs skips this)");
+                        how + " (--linear-outputs auto; all, none or CHANNELS chooses)");
   an::TrainCallbacks callbacks;
   callbacks.log = [&](const std::string& line) { ctx.log(line); };
   callbacks.on_epoch = [&](const an::EpochReport&, const an::TrainerState&) {

@@ -155,10 +155,12 @@ TEST_CASE("--recipe auto chooses only when the command leaves the model to it",
     INFO(name);
     CHECK_FALSE(recipe_is_auto(with(kSiso, name, "1")));
   }
-  // Nothing is trained when the command chose the recipe and the start.
+  // Nothing is trained when the command chose the recipe and left the start as it is.
   const Matrix u = held_steps(200, 20, 3);
   for (const auto& [name, value] :
-       std::vector<std::pair<std::string, std::string>>{{"init", "linear"},
+       std::vector<std::pair<std::string, std::string>>{{"hidden", "4"},
+                                                        {"horizon", "5"},
+                                                        {"init", "linear"},
                                                         {"init", "random"},
                                                         {"linear-outputs", "all"},
                                                         {"recipe", "linear"},
@@ -174,9 +176,11 @@ TEST_CASE("--recipe auto chooses only when the command leaves the model to it",
     CHECK(given.kind.empty());
     CHECK(given.options == options);
   }
-  CHECK(start_is_auto(with(kSiso, "hidden", "4")));
-  CHECK(start_is_auto(with(kSiso, "horizon", "5")));
-  CHECK(start_is_auto(with(kSiso, "recipe", "auto")));
+  CHECK(start_is_auto(with(kSiso, "linear-outputs", "auto")));
+  CHECK(start_is_auto(with(with(kSiso, "linear-outputs", "auto"), "hidden", "4")));
+  CHECK_FALSE(recipe_is_auto(with(kSiso, "linear-outputs", "auto")));
+  // Before the choice, auto trains as the linear start.
+  CHECK(make_train_job(with(kSiso, "linear-outputs", "auto")).options.random_outputs.empty());
 }
 
 namespace {
@@ -265,8 +269,7 @@ TEST_CASE("the choices' folds are whole recordings: missions, else segments, els
   CHECK(scored == 300);
 }
 
-TEST_CASE("with an architecture or a horizon, each output's start is chosen on the folds",
-          "[analysis][recipe]") {
+TEST_CASE("--linear-outputs auto chooses each output's start on the folds", "[analysis][recipe]") {
   // Two outputs, three missions: leave one mission out, the linear start against the layers.
   SequenceSet data = segments({"a", "b", "c"}, 400);
   data.output_channels = {{"y", "", false}, {"z", "", false}};
@@ -277,6 +280,7 @@ TEST_CASE("with an architecture or a horizon, each output's start is chosen on t
     y = two;
   }
   TrainOptionValues options = with(with(kSiso, "outputs", "y,z"), "hidden", "4");
+  options["linear-outputs"] = "auto";
   options["epochs"] = "20";
   options["rate"] = "1";
   const RecipeChoice choice = choose_recipe(options, data);

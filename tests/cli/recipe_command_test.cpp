@@ -90,10 +90,10 @@ TEST_CASE("a recipe is not chosen when the command gives the model or a horizon"
           "[cli][model][recipe]") {
   auto& f = fixture();
   const std::string model = (f.dir / "given.model").string();
-  // The recipe and the start given: nothing is chosen.
+  // The recipe, the model or a horizon given: nothing is chosen.
   for (const std::vector<std::string>& extra : {std::vector<std::string>{"--recipe", "linear"},
                                                 {"--recipe", "layers"},
-                                                {"--hidden", "4", "--init", "linear"},
+                                                {"--hidden", "4"},
                                                 {"--horizon", "5", "--linear-outputs", "all"},
                                                 {"--epochs", "5", "--init", "random"}}) {
     INFO(extra[0] << " " << extra[1]);
@@ -102,9 +102,11 @@ TEST_CASE("a recipe is not chosen when the command gives the model or a horizon"
     REQUIRE(r.exit_code == 0);
     CHECK_FALSE(nlohmann::json::parse(r.out).contains("recipe"));
   }
-  // The model or a horizon given, the start not: each output's start is chosen instead.
+  // --linear-outputs auto beside them: each output's start is chosen instead.
   for (const std::vector<std::string>& extra :
-       {std::vector<std::string>{"--hidden", "4"}, {"--horizon", "5"}, {"--epochs", "5"}}) {
+       {std::vector<std::string>{"--hidden", "4", "--linear-outputs", "auto"},
+        {"--horizon", "5", "--linear-outputs", "auto"},
+        {"--epochs", "5", "--linear-outputs", "auto"}}) {
     INFO(extra[0]);
     auto r = f.train(model, extra);
     INFO(r.err);
@@ -183,8 +185,10 @@ TEST_CASE(
   CHECK_FALSE(std::filesystem::exists(f.dir / "refused.model"));
 }
 
-TEST_CASE("train chooses each output's start leaving one mission out and model show repeats it",
-          "[cli][model][recipe]") {
+TEST_CASE(
+    "train --linear-outputs auto chooses each output's start leaving one mission out and "
+    "model show repeats it",
+    "[cli][model][recipe]") {
   auto& f = fixture();
   // A second mission of the same system: the folds are the two missions.
   REQUIRE(run_anemone({"--db", f.db, "simulate", "--plan", "approach", "--mission", "m2", "--seed",
@@ -210,6 +214,8 @@ TEST_CASE("train chooses each output's start leaving one mission out and model s
                         "4",
                         "--epochs",
                         "10",
+                        "--linear-outputs",
+                        "auto",
                         "--out",
                         model,
                         "--json"});

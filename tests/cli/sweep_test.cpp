@@ -40,8 +40,8 @@ void replace_all(std::string& text, const std::string& from, const std::string& 
 
 // small.toml as `name` in `dir`, its relative paths made absolute, with `epochs` epochs per trial
 // instead of its 3000: these tests check the sweep machinery, not the science, and a full trial
-// on the 400 s sysid trial costs about 2.4 times one on the transit (that choice of start
-// included), so the spec as shipped would add minutes to CI.
+// on the 400 s sysid trial costs about 2.4 times one on the transit, so the spec as shipped
+// would add minutes to CI.
 std::filesystem::path small_copy(
     const std::filesystem::path& dir, const std::string& name, const std::string& epochs,
     const std::vector<std::pair<std::string, std::string>>& more = {}) {

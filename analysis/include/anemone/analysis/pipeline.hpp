@@ -251,9 +251,9 @@ struct ChoiceFolds {
 };
 ChoiceFolds choice_folds(const SequenceSet& data);
 
-// Whether `given` leaves the start of each output to choose_recipe() (when the recipe is not
-// chosen): no --init, --linear-outputs, --layer-poles, --initial-state, --trainer or --recipe
-// other than auto.
+// Whether `given` leaves the start of each output to choose_recipe(): --linear-outputs auto
+// (not the default: on the Tartan leave-one-file-out folds it made depth 6.7 % worse,
+// bench/RESULTS.md "Session 12").
 bool start_is_auto(const TrainOptionValues& given);
 
 // What choose_recipe() chose and why.
@@ -289,7 +289,8 @@ struct RecipeChoice {
 // warm-up, anchored windows of the given --horizon): per output channel (RMSE / the channel's
 // standard deviation over `data`)^2, their mean over the channels, averaged over the folds.
 // - recipe_is_auto(given): of kRecipes the lowest mean wins; a tie keeps the earlier (linear).
-// - otherwise, start_is_auto(given): the linear start and the layers alone (--recipe layers) are
+// - start_is_auto(given) (--linear-outputs auto): the linear start and the layers alone (--recipe
+// layers) are
 //   trained on every fold; each output keeps the linear start unless the layers' mean error on it
 //   is lower (--linear-outputs all, none or the channels that keep it).
 // When a candidate cannot train on a fold (too little data), linear (`undecided`). Otherwise
