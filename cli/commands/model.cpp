@@ -348,12 +348,12 @@ void run_train(const Context& ctx, const TrainArgs& a) {
             std::to_string(checkpoint.state.epoch));
   } else if (a.resume) {
     ctx.log("no checkpoint " + checkpoint_path(a.out) + " yet: starting afresh");
-  } else if (std::filesystem::exists(checkpoint_path(a.out))) {
-    // An earlier run's: left in place, a later --resume would continue that run, not this one.
-    std::filesystem::remove(checkpoint_path(a.out));
-    ctx.log("removed " + checkpoint_path(a.out) +
-            ", an earlier run's checkpoint (this run starts afresh; --resume continues one)");
   }
+  // An earlier run's checkpoint, when this run starts afresh: left in place, a later --resume
+  // would continue that run, not this one; removed before the data are read, a typo in the
+  // command would destroy it. It goes when this run writes its first checkpoint over it, or
+  // when this run ends without one.
+  bool stale_checkpoint = !a.resume && std::filesystem::exists(checkpoint_path(a.out));
 
   auto db = ctx.open_existing_db();
   logger::MissionStore store(db);
@@ -415,6 +415,11 @@ void run_train(const Context& ctx, const TrainArgs& a) {
     ck.parameters = state.parameters;
     ck.state = state;
     an::save_model_file(checkpoint_path(a.out), ck);
+    if (stale_checkpoint) {
+      ctx.log("replaced " + checkpoint_path(a.out) +
+              ", an earlier run's checkpoint, with this run's (--resume continues one)");
+      stale_checkpoint = false;
+    }
   };
   an::TrainCallbacks callbacks;
   callbacks.log = [&](const std::string& line) { ctx.log(line); };
@@ -453,6 +458,11 @@ void run_train(const Context& ctx, const TrainArgs& a) {
     throw Error("nothing to train on: " + summary.message + "; " + a.out + " is not written");
   }
   save_checkpoint(model.state);
+  if (stale_checkpoint) {
+    std::filesystem::remove(checkpoint_path(a.out));
+    ctx.log("removed " + checkpoint_path(a.out) +
+            ", an earlier run's checkpoint (this run wrote none; --resume continues one)");
+  }
   an::save_model_file(a.out, model, an::parse_archive_format(a.format));
 
   // A validation loss that never improved after the first epochs means the model is an early,

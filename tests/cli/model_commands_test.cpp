@@ -287,18 +287,25 @@ TEST_CASE("train --resume refuses a checkpoint started with other options", "[cl
   CHECK(e.exit_code == 0);
 }
 
-TEST_CASE("a fresh train removes an earlier run's checkpoint at its --out", "[cli][model]") {
+TEST_CASE("a fresh train replaces an earlier run's checkpoint at its --out with its own",
+          "[cli][model]") {
   auto& f = fixture();
   auto model = (f.dir / "fresh.model").string();
   REQUIRE(f.train(model, "2").exit_code == 0);
   REQUIRE(std::filesystem::exists(model + ".checkpoint"));
-  // Interrupted before its first checkpoint, this run would otherwise leave the earlier one
-  // behind for its own --resume.
+  const std::string earlier = anemone::test::read_file(model + ".checkpoint");
+  // A command that fails before training (a mistyped mission) leaves the earlier run's
+  // checkpoint as it was: a night's checkpoint is not lost to a typo (issue 27).
+  auto typo = f.train(model, "2", {"--P", "3", "--mission", "trnasit"});
+  REQUIRE(typo.exit_code != 0);
+  CHECK(anemone::test::read_file(model + ".checkpoint") == earlier);
+  // A run that trains writes its own over it: a later --resume continues this run.
   auto r = f.train(model, "2", {"--P", "3"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
-  CHECK(r.err.find("removed " + model + ".checkpoint, an earlier run's checkpoint") !=
+  CHECK(r.err.find("replaced " + model + ".checkpoint, an earlier run's checkpoint") !=
         std::string::npos);
+  CHECK(anemone::test::read_file(model + ".checkpoint") != earlier);
   CHECK(f.train(model, "3", {"--P", "3", "--resume"}).exit_code == 0);
 }
 
