@@ -549,6 +549,12 @@ class Root {
     Assignment a;
     a.trial = trial_to_text(trial);
     a.checkpoint = std::move(claimed->checkpoint);
+    // A damaged checkpoint is said here, where the log is, and not sent: the rank starts afresh.
+    std::string damaged;
+    if (!decode_checkpoint(a.checkpoint, trial.key, &damaged) && !damaged.empty()) {
+      if (options_.log) options_.log("warning: " + damaged);
+      a.checkpoint.clear();
+    }
     for (const auto* list : {&trial.fold.train_missions, &trial.fold.test_missions}) {
       for (const auto& m : *list) {
         if (w.missions.insert(m).second) a.data[m] = sweep_->data.at(m);
@@ -609,15 +615,10 @@ class Root {
   void train_here(const ClaimedTrial& claimed) {
     const TrialSpec& trial = *by_key_.at(claimed.key);
     const WorkerId me = worker_id(0);
-    std::optional<an::ModelFile> resume;
-    if (!claimed.checkpoint.empty()) {
-      try {
-        resume = an::model_file_from_bytes(claimed.checkpoint,
-                                           "checkpoint of trial " + trial.key.substr(0, 12));
-      } catch (const Error&) {
-        resume.reset();  // a damaged checkpoint: start the trial afresh
-      }
-    }
+    std::string damaged;
+    const std::optional<an::ModelFile> resume =
+        decode_checkpoint(claimed.checkpoint, trial.key, &damaged);
+    if (!damaged.empty() && options_.log) options_.log("warning: " + damaged);
     own_key_ = trial.key;
     const auto start = Clock::now();
     auto last_checkpoint = start;
@@ -849,15 +850,8 @@ void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
       const TrialSpec trial = trial_from_text(a.trial);
       const an::ModelFile* init =
           trial.init_trial.empty() ? nullptr : &init_models.at(trial.init_trial);
-      std::optional<an::ModelFile> resume;
-      if (!a.checkpoint.empty()) {
-        try {
-          resume = an::model_file_from_bytes(a.checkpoint,
-                                             "checkpoint of trial " + trial.key.substr(0, 12));
-        } catch (const Error&) {
-          resume.reset();
-        }
-      }
+      // Rank 0 sent no checkpoint it could not read (dispatch()).
+      const std::optional<an::ModelFile> resume = decode_checkpoint(a.checkpoint, trial.key);
       const auto start = Clock::now();
       auto last_checkpoint = start;
       std::string last_state;

@@ -127,15 +127,10 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
           continue;
         }
         const TrialSpec& trial = *by_key.at(claimed->key);
-        std::optional<an::ModelFile> resume;
-        if (!claimed->checkpoint.empty()) {
-          try {
-            resume = an::model_file_from_bytes(claimed->checkpoint,
-                                               "checkpoint of trial " + trial.key.substr(0, 12));
-          } catch (const Error&) {
-            resume.reset();  // a damaged checkpoint: start the trial afresh
-          }
-        }
+        std::string damaged;
+        const std::optional<an::ModelFile> resume =
+            decode_checkpoint(claimed->checkpoint, trial.key, &damaged);
+        if (!damaged.empty() && options.log) options.log("warning: " + damaged);
         const auto start = Clock::now();
         auto last_beat = start;
         auto last_checkpoint = start;

@@ -324,4 +324,18 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
   return out;
 }
 
+std::optional<an::ModelFile> decode_checkpoint(const std::string& bytes, const std::string& key,
+                                               std::string* warning) {
+  if (bytes.empty()) return std::nullopt;
+  try {
+    return an::model_file_from_bytes(bytes, "checkpoint of trial " + key.substr(0, 12));
+  } catch (const Error& e) {
+    if (warning) {
+      *warning = "trial " + key.substr(0, 12) + ": its checkpoint is damaged (" + e.what() +
+                 "); the trial starts afresh";
+    }
+    return std::nullopt;
+  }
+}
+
 }  // namespace anemone::sweeps

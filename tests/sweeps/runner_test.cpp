@@ -4,6 +4,9 @@
 // puts the runner's threads under it; they check results as well, not only that nothing races.
 #include <atomic>
 #include <map>
+#include <mutex>
+#include <string>
+#include <vector>
 
 #include <catch2/catch.hpp>
 
@@ -135,5 +138,44 @@ TEST_CASE("a run stopped mid-trial resumes from its checkpoints to the uninterru
   const sw::TrialCounts rest = run(dir / "s.db", options);
   CHECK(rest.done == 4);
   CHECK(rest.total() == 4);
+  CHECK(results(dir / "s.db") == results(dir / "reference.db"));
+}
+
+TEST_CASE("a damaged checkpoint is said in the log and its trial starts afresh to the same result",
+          "[sweeps][runner]") {
+  anemone::test::TempDir dir;
+  REQUIRE(run(dir / "reference.db", {}).done == 4);
+  // A trial claimed and put back with a checkpoint that is no model file.
+  std::atomic<bool> stop{true};
+  sw::RunOptions options;
+  options.workers = 2;
+  options.stop = &stop;
+  REQUIRE(run(dir / "s.db", options).pending == 4);  // the sweep planned, nothing run
+  {
+    auto db = schema::Database::open(dir / "s.db");
+    sw::TrialStore store(db);
+    const std::string id = store.get_sweep("").id;
+    const sw::WorkerId me = sw::WorkerId::self(0);
+    const auto claimed = store.claim(id, me, 60.0);
+    REQUIRE(claimed);
+    store.save_checkpoint(claimed->key, me, "anemone, but not a model file");
+    store.release(claimed->key, me);
+  }
+  std::vector<std::string> lines;
+  std::mutex mutex;
+  stop = false;
+  options.log = [&](const std::string& line) {
+    std::lock_guard<std::mutex> lock(mutex);
+    lines.push_back(line);
+  };
+  CHECK(run(dir / "s.db", options).done == 4);
+  std::size_t warned = 0;
+  for (const auto& line : lines) {
+    if (line.rfind("warning: trial ", 0) == 0 &&
+        line.find("its checkpoint is damaged") != std::string::npos &&
+        line.find("the trial starts afresh") != std::string::npos)
+      ++warned;
+  }
+  CHECK(warned == 1);
   CHECK(results(dir / "s.db") == results(dir / "reference.db"));
 }

@@ -118,6 +118,13 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
                        BaselineCache* baselines = nullptr,
                        const analysis::ModelFile* init = nullptr);
 
+// The checkpoint a claimed trial resumes from: `bytes` decoded, or nothing when there are none
+// or they are damaged; then `warning` (when given) says so ("trial KEY: its checkpoint is
+// damaged (...); the trial starts afresh"), so that a runner logs it instead of dropping it.
+std::optional<analysis::ModelFile> decode_checkpoint(const std::string& bytes,
+                                                     const std::string& key,
+                                                     std::string* warning = nullptr);
+
 // The sequences of `missions` from `data`, appended in the order given (as load_sequences does).
 analysis::SequenceSet gather(const std::map<std::string, analysis::SequenceSet>& data,
                              const std::vector<std::string>& missions);
