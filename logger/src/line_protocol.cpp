@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "anemone/logger/importer.hpp"
+
 namespace anemone::logger {
 namespace {
 
@@ -203,6 +205,7 @@ bool FlatJson::parse_value(std::string_view s, std::size_t& pos, Member& m) {
   }
   if (ec != std::errc() || ptr != last) return fail(pos, "bad number");
   m.kind = Kind::Number;
+  m.text = std::string_view(first, static_cast<std::size_t>(last - first));
   m.exact.reset();
   if (integral) {
     std::int64_t v = 0;
@@ -312,12 +315,17 @@ void LineDecoder::decode_line(std::string_view line, std::int64_t recv_ns, Sampl
   for (const FlatJson::Member& m : json_.members()) {
     if (&m == stream_member) continue;
     if (m.key == "t") {
-      if (m.kind != FlatJson::Kind::Number || !seconds_to_ns(m.number)) {
+      // Parsed from its digits, as the CSV importer parses times: exact to the nanosecond, where
+      // a double holds about 0.24 us at present-day epoch values.
+      const auto ns = m.kind == FlatJson::Kind::Number && seconds_to_ns(m.number)
+                          ? parse_time_ns(m.text, TimeUnit::Seconds)
+                          : std::nullopt;
+      if (!ns) {
         ++counters_.malformed;
         last_problem_ = "malformed line: \"t\" must be a number of seconds: " + excerpt(line);
         return;
       }
-      if (stream.has_source_time) sample.src_ns = seconds_to_ns(m.number);
+      if (stream.has_source_time) sample.src_ns = ns;
       continue;
     }
     if (m.key == "seq") {

@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "anemone/logger/line_protocol.hpp"
@@ -55,7 +56,7 @@ TEST_CASE("the brief's example line becomes one control sample with source time 
   CHECK(r.stream == 0);
   CHECK(r.recv_ns == 42);
   REQUIRE(r.src_ns);
-  CHECK(std::llabs(*r.src_ns - 1669909208879000000LL) < 1000);  // double seconds: ~0.2 us
+  CHECK(*r.src_ns == 1669909208879000000LL);  // parsed from its digits, exactly
   CHECK(r.seq == 17);
   CHECK(r.values == std::vector<double>{0.16, 7.89, -0.19});
   CHECK(d.counters().samples == 1);
@@ -192,4 +193,25 @@ TEST_CASE("seconds convert to nanoseconds and absurd times are rejected", "[logg
   CHECK(seconds_to_ns(-0.25) == -250'000'000);
   CHECK_FALSE(seconds_to_ns(1e12));
   CHECK_FALSE(seconds_to_ns(std::nan("")));
+}
+
+TEST_CASE("a line's source time is exact to the nanosecond, as the CSV importer's",
+          "[logger][line]") {
+  LineDecoder d(rov());
+  Collector c;
+  // Through a double, 1735123456.123456789 s is 1735123456123456717 ns (72 ns off).
+  for (const char* t : {"1735123456.123456789", "1735123456.0000000019", "-0.5", "12", "1.5e3"}) {
+    d.decode_line(std::string(R"({"stream":"control","t":)") + t + R"(,"tau_x":1})", 7, c);
+  }
+  REQUIRE(c.rows.size() == 5);
+  CHECK(c.rows[0].src_ns == 1735123456123456789LL);
+  CHECK(c.rows[1].src_ns == 1735123456000000001LL);  // digits past the ninth are truncated
+  CHECK(c.rows[2].src_ns == -500000000LL);
+  CHECK(c.rows[3].src_ns == 12000000000LL);
+  CHECK(c.rows[4].src_ns == 1500000000000LL);  // an exponent goes through a double
+  CHECK(d.counters().bad() == 0);
+  // Beyond int64 nanoseconds (about 292 years) is malformed, as before.
+  d.decode_line(R"({"stream":"control","t":1e11,"tau_x":1})", 7, c);
+  CHECK(c.rows.size() == 5);
+  CHECK(d.counters().malformed == 1);
 }

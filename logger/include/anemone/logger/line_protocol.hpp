@@ -45,7 +45,7 @@ class FlatJson {
     Kind kind = Kind::Null;
     double number = 0;                  // Number (and Bool as 0/1)
     std::optional<std::int64_t> exact;  // Number written as an integer that fits int64
-    std::string_view text;              // String
+    std::string_view text;              // String; Number: its token as written
   };
 
   // Parses one line. Returns false, with error() saying what and at which byte column
