@@ -9,6 +9,7 @@
 #include <cassert>
 #include <cerrno>
 #include <cstring>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "anemone/schema/clock.hpp"
@@ -148,21 +149,30 @@ void Recorder::on_sample(const Sample& sample) {
   }
   StreamState& st = streams_[sample.stream];
   if (sample.seq) {
+    // The sequence number is the datagram's, any int64: the arithmetic saturates instead of
+    // overflowing (a number ahead by more than int64 holds counts as int64's maximum lost).
     const std::int64_t seq = *sample.seq;
-    if (st.last_seq && seq > *st.last_seq + 1) {
+    std::int64_t ahead = 0;  // seq - last, saturated
+    if (st.last_seq && __builtin_sub_overflow(seq, *st.last_seq, &ahead)) {
+      ahead = seq > *st.last_seq ? std::numeric_limits<std::int64_t>::max()
+                                 : std::numeric_limits<std::int64_t>::min();
+    }
+    if (st.last_seq && ahead > 1) {
+      const std::int64_t lost = ahead - 1;
       GapRecord gap;
       gap.stream_id = static_cast<std::int64_t>(sample.stream);
       gap.kind = GapKind::Drop;
       gap.start_ns = st.last_recv_ns;
       gap.end_ns = sample.recv_ns;
-      gap.lost = seq - *st.last_seq - 1;
+      gap.lost = lost;
       gap.note = "sequence " + std::to_string(*st.last_seq) + " to " + std::to_string(seq);
       pending_gaps_.push_back(std::move(gap));
       ++st.summary.drops;
-      st.summary.lost += seq - *st.last_seq - 1;
+      if (__builtin_add_overflow(st.summary.lost, lost, &st.summary.lost))
+        st.summary.lost = std::numeric_limits<std::int64_t>::max();
       st.last_seq = seq;
-    } else if (st.last_seq && seq <= *st.last_seq) {
-      if (*st.last_seq - seq <= kLateWindow) {
+    } else if (st.last_seq && ahead <= 0) {
+      if (ahead >= -kLateWindow) {
         ++st.summary.late;
       } else {
         ++st.summary.restarts;

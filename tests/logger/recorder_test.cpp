@@ -1,6 +1,8 @@
 // The recorder with real UDP sockets on 127.0.0.1: one thread runs Recorder::run(), the test
 // thread sends datagrams and stops it through a pipe (as StopSignals' signalfd would).
 #include <catch2/catch.hpp>
+#include <cstdint>
+#include <limits>
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -256,6 +258,34 @@ TEST_CASE("a gap in sequence numbers is recorded as a drop with the number lost"
   CHECK(gaps[1].lost == 11);
   CHECK(gaps[0].stream_id == store.find_stream(m.id, "control")->id);
   CHECK(gaps[0].end_ns >= gaps[0].start_ns);
+}
+
+TEST_CASE("sequence numbers at the ends of int64 are counted without overflow",
+          "[logger][recorder]") {
+  // A datagram's seq is untrusted: any int64. Jumps across the whole range saturate the counts
+  // (UBSan, in CI's sanitizer run, reports any signed overflow here).
+  anemone::test::TempDir dir;
+  RecorderSummary summary;
+  const std::int64_t max = std::numeric_limits<std::int64_t>::max();
+  const std::int64_t min = std::numeric_limits<std::int64_t>::min();
+  {
+    LiveRecorder rec(dir / "a.db", rov(), options("m"));
+    Sender tx(rec.port());
+    auto line = [](std::int64_t seq) {
+      return R"({"stream":"control","t":1000.5,"seq":)" + std::to_string(seq) +
+             R"(,"tau_x":1,"tau_z":1.5,"tau_N":-0.5})";
+    };
+    for (std::int64_t seq : {min, max, max, min, min + 2, max}) tx.send(line(seq));
+    summary = rec.stop();
+  }
+  const auto& s = summary.streams[0];
+  CHECK(s.samples == 6);
+  // min -> max: ahead by more than int64 holds, a drop of int64's maximum; max again: late;
+  // max -> min: a restart; min -> min + 2: a drop of 1; min + 2 -> max: a drop that saturates.
+  CHECK(s.drops == 3);
+  CHECK(s.late == 1);
+  CHECK(s.restarts == 1);
+  CHECK(s.lost == max);
 }
 
 TEST_CASE("samples are committed within the commit interval even when traffic stops",
