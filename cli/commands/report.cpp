@@ -26,6 +26,8 @@ struct ReportArgs {
   std::vector<std::string> horizons = {"inf"};
   std::vector<std::string> formats;  // empty: all
   std::optional<double> warmup;
+  std::string predictor = "anchor";
+  double past = 0.0;
   bool horizons_given = false;  // --horizons on the command line (the default is "inf")
 };
 
@@ -46,6 +48,8 @@ std::string command_line(const ReportArgs& a) {
   s += " --mission " + a.mission + " --out " + a.out + " --horizons " + join(a.horizons, ",");
   if (!a.formats.empty()) s += " --format " + join(a.formats, ",");
   if (a.warmup) s += " --warmup " + format_double(*a.warmup);
+  if (a.predictor != "anchor") s += " --predictor " + a.predictor;
+  if (a.past > 0) s += " --past " + format_double(a.past);
   return s;
 }
 
@@ -85,11 +89,12 @@ void run_report(const Context& ctx, const ReportArgs& a) {
     throw Error("--warmup must be a number of seconds >= 0, got " + format_double(*a.warmup));
   if (a.models.empty()) {
     if (!a.mission.empty()) throw Error("--mission goes with --model (the report of one model)");
-    if (a.horizons_given || a.warmup) {
+    if (a.horizons_given || a.warmup || a.predictor != "anchor" || a.past > 0) {
       // Ignored before, without a word: the sweep's own settings are what its report shows.
       throw Error(
-          "--horizons and --warmup go with --model (the report of one model); a sweep's report "
-          "shows the horizons and warm-up its trials were evaluated with (the spec's [eval])");
+          "--horizons, --warmup, --predictor and --past go with --model (the report of one "
+          "model); a sweep's report shows what its trials were evaluated with (the spec's "
+          "[eval])");
     }
     run_sweep_report(ctx, a, formats);
     return;
@@ -108,6 +113,11 @@ void run_report(const Context& ctx, const ReportArgs& a) {
     request.horizons_s.push_back(horizon);
   }
   request.warmup_s = a.warmup;
+  request.predictor = analysis::parse_predictor(a.predictor);
+  if (!(a.past >= 0) || !std::isfinite(a.past)) throw Error("--past must be >= 0 seconds");
+  if (a.past > 0 && request.predictor != analysis::Predictor::Disturbance)
+    throw Error("--past goes with --predictor disturbance");
+  request.past_s = a.past;
   request.provenance.database = ctx.db_path().string();
   request.provenance.program_version = std::string("anemone ") + ANEMONE_VERSION;
   request.provenance.date = utc_now_iso8601();
@@ -150,6 +160,13 @@ void register_report(CLI::App& app, Context& ctx) {
       ->type_name("LIST");
   cmd->add_option("--warmup", args->warmup,
                   "Warm-up excluded from metrics per segment, seconds (default: 5 grid samples)")
+      ->type_name("SECONDS");
+  cmd->add_option("--predictor", args->predictor,
+                  "--model: how each window is predicted, as eval --predictor (anchor, or "
+                  "disturbance: the model's error rate over the past held; docs/evaluation.md)")
+      ->check(CLI::IsMember({"anchor", "disturbance"}));
+  cmd->add_option("--past", args->past,
+                  "--predictor disturbance: seconds of measured past (default 0: the horizon)")
       ->type_name("SECONDS");
   cmd->callback([args, cmd, &ctx] {
     args->horizons_given = cmd->count("--horizons") > 0;

@@ -14,7 +14,8 @@ namespace anemone::reports {
 ModelReportInput model_report_input(const std::vector<analysis::ModelFile>& models,
                                     const analysis::SequenceSet& data,
                                     const std::vector<double>& horizons_s,
-                                    std::optional<double> warmup_s) {
+                                    std::optional<double> warmup_s, analysis::Predictor predictor,
+                                    double past_s) {
   if (models.empty()) throw Error("a model report needs at least one model");
   const std::vector<analysis::Matrix> output =
       analysis::model_output(models, data, analysis::EvalMode::Simulation, {}, warmup_s);
@@ -22,8 +23,8 @@ ModelReportInput model_report_input(const std::vector<analysis::ModelFile>& mode
   for (const auto& c : data.input_channels) input.inputs.push_back({c.name, c.unit});
   for (const auto& c : data.output_channels) input.outputs.push_back({c.name, c.unit, c.is_angle});
   for (double horizon : horizons_s) {
-    input.evaluations.push_back(
-        analysis::evaluate_output(models.front(), data, output, horizon, warmup_s));
+    input.evaluations.push_back(analysis::evaluate_output(models.front(), data, output, horizon,
+                                                          warmup_s, true, predictor, past_s));
   }
   for (std::size_t s = 0; s < data.segments(); ++s) {
     SegmentTrace trace;
@@ -49,7 +50,8 @@ ModelReportInput load_model_report(logger::MissionStore& store, const ModelRepor
       analysis::load_sequences(store, {request.mission}, first.dataset, "", &hashes);
   if (data.segments() == 0) throw Error("mission '" + request.mission + "' has no samples");
 
-  ModelReportInput input = model_report_input(models, data, request.horizons_s, request.warmup_s);
+  ModelReportInput input = model_report_input(models, data, request.horizons_s, request.warmup_s,
+                                              request.predictor, request.past_s);
   const std::string name = std::filesystem::path(request.models.front()).filename().string();
   input.model = models.size() == 1
                     ? name

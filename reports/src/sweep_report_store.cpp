@@ -62,7 +62,8 @@ ModelReportInput best_on_held_out(schema::Database& db, sweeps::TrialStore& stor
   const analysis::SequenceSet data = sweeps::fold_test_data(db, sweep, f, models.front().dataset);
   std::vector<double> horizons;
   for (const auto& h : spec.horizons) horizons.push_back(analysis::parse_horizon(h));
-  ModelReportInput input = model_report_input(models, data, horizons, spec.warmup_s);
+  ModelReportInput input =
+      model_report_input(models, data, horizons, spec.warmup_s, spec.predictor, spec.past_s);
   std::string missions;
   for (const auto& m : f.test_missions) missions += (missions.empty() ? "" : ", ") + m;
   input.model = best.configuration +

@@ -58,12 +58,12 @@ an::ModelFile stored_model(TrialStore& store, const TrialRecord& trial) {
 // The metrics of `output` on `data` at each horizon, in a trial's result["metrics"] form.
 nlohmann::json metrics_at(const an::ModelFile& first, const an::SequenceSet& data,
                           const std::vector<an::Matrix>& output,
-                          const std::vector<std::string>& horizons,
-                          std::optional<double> warmup_s) {
+                          const std::vector<std::string>& horizons, const SweepSpec& spec) {
   nlohmann::json metrics = nlohmann::json::object();
   for (const auto& h : horizons) {
-    const auto report = an::evaluate_output(first, data, output, an::parse_horizon(h), warmup_s,
-                                            /*residual_tests=*/false);
+    const auto report =
+        an::evaluate_output(first, data, output, an::parse_horizon(h), spec.warmup_s,
+                            /*residual_tests=*/false, spec.predictor, spec.past_s);
     const auto j = nlohmann::json::parse(an::report_to_json(report));
     for (const auto& [channel, m] : j["outputs"].items()) {
       metrics[h][channel] = {{"rmse", m["rmse"]},
@@ -138,7 +138,7 @@ std::vector<EnsembleScore> seed_ensemble_scores(schema::Database& db, TrialStore
           data.test_data(Fold::from_json(members.front()->fold), models.front().dataset);
       const auto output =
           an::model_output(models, test, an::EvalMode::Simulation, {}, spec.warmup_s);
-      s.metrics = metrics_at(models.front(), test, output, spec.horizons, spec.warmup_s);
+      s.metrics = metrics_at(models.front(), test, output, spec.horizons, spec);
     }
     scores.push_back(std::move(s));
   }
@@ -206,9 +206,8 @@ std::vector<TransferRow> transfer_table(schema::Database& db, TrialStore& store,
         const auto output =
             an::model_output({model}, mission, an::EvalMode::Simulation, {}, spec.warmup_s);
         try {
-          sum +=
-              rank_value(metrics_at(model, mission, output, {spec.rank_by.horizon}, spec.warmup_s),
-                         spec.rank_by);
+          sum += rank_value(metrics_at(model, mission, output, {spec.rank_by.horizon}, spec),
+                            spec.rank_by);
           ++n;
         } catch (const Error&) {
           // A mission too short to score (evaluate_output: fewer than 2 samples) has no value.

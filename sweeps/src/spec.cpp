@@ -295,7 +295,7 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
   if (const auto* n = root.get("eval")) {
     const auto* eval = n->as_table();
     if (!eval) r.fail(n, "eval", "expected a table [eval]");
-    r.known_keys(*eval, "[eval]", {"horizons", "warmup"});
+    r.known_keys(*eval, "[eval]", {"horizons", "warmup", "predictor", "past"});
     if (const auto* h = eval->get("horizons")) {
       const auto* a = h->as_array();
       if (!a || a->empty()) r.fail(h, "[eval] horizons", "expected a non-empty array");
@@ -318,6 +318,27 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
       if (!v || !(*v >= 0) || !std::isfinite(*v))
         r.fail(w, "[eval] warmup", "expected a number of seconds >= 0");
       spec.warmup_s = *v;
+    }
+    if (const auto* p = eval->get("predictor")) {
+      try {
+        spec.predictor = an::parse_predictor(r.scalar_text(*p, "[eval] predictor"));
+      } catch (const Error& e) {
+        r.fail(p, "[eval] predictor", e.what());
+      }
+    }
+    if (const auto* w = eval->get("past")) {
+      auto v = w->value<double>();
+      if (!v || !(*v >= 0) || !std::isfinite(*v))
+        r.fail(w, "[eval] past", "expected a number of seconds >= 0");
+      if (spec.predictor != an::Predictor::Disturbance)
+        r.fail(w, "[eval] past", "applies to predictor = \"disturbance\"");
+      spec.past_s = *v;
+    }
+    if (spec.predictor == an::Predictor::Disturbance) {
+      for (const auto& h : spec.horizons) {
+        if (h == "inf")
+          r.fail(n, "[eval] predictor", "disturbance predicts windows: every horizon finite");
+      }
     }
   }
 
@@ -465,6 +486,11 @@ nlohmann::json SweepSpec::canonical() const {
                        {{"horizons", horizons},
                         {"warmup_s", warmup_s ? nlohmann::json(*warmup_s) : nlohmann::json()}}},
                       {"report", {{"metric", rank_by.metric}, {"horizon", rank_by.horizon}}}};
+  // Only a sweep with the disturbance predictor has its keys, so that every other keeps its id.
+  if (predictor == an::Predictor::Disturbance) {
+    j["eval"]["predictor"] = an::to_string(predictor);
+    j["eval"]["past_s"] = past_s;
+  }
   // Only a retrain sweep has the key, so that every other sweep keeps its id.
   if (!retrain_parent.empty()) {
     j["retrain"] = {{"parent", retrain_parent}, {"configurations", retrain_configurations}};

@@ -133,6 +133,10 @@ std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold
              {{"horizons", spec.horizons},
               {"warmup_s", spec.warmup_s ? nlohmann::json(*spec.warmup_s) : nlohmann::json()}}}};
         if (!t.init_trial.empty()) identity["init"] = t.init_trial;  // other keys unchanged
+        if (spec.predictor == an::Predictor::Disturbance) {          // likewise
+          identity["eval"]["predictor"] = an::to_string(spec.predictor);
+          identity["eval"]["past_s"] = spec.past_s;
+        }
         t.key = logger::sha256_hex(identity.dump());
         trials.push_back(std::move(t));
       }
@@ -292,8 +296,9 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
                             {"max_abs", m["max_abs"]}};
     };
     for (const auto& h : spec.horizons) {
-      const auto report = an::evaluate_output(model, test_data, output, an::parse_horizon(h),
-                                              spec.warmup_s, /*residual_tests=*/false);
+      const auto report =
+          an::evaluate_output(model, test_data, output, an::parse_horizon(h), spec.warmup_s,
+                              /*residual_tests=*/false, spec.predictor, spec.past_s);
       const auto j = nlohmann::json::parse(an::report_to_json(report));
       for (const auto& [channel, m] : j["outputs"].items()) {
         if (!m["rmse"].is_number()) {

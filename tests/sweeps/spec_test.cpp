@@ -94,3 +94,23 @@ TEST_CASE("horizons and rank_by are canonical text", "[sweeps][spec]") {
   CHECK(spec.rank_by.metric == "fit_pct");
   CHECK(parse(kHead).rank_by.horizon == "inf");
 }
+
+TEST_CASE("[eval] predictor and past choose eval's window predictor, and only then enter the id",
+          "[sweeps][spec]") {
+  const std::string horizons = "[eval]\nhorizons = [2, 5]\n";
+  const auto plain = parse(kHead + horizons);
+  CHECK(plain.predictor == anemone::analysis::Predictor::Anchor);
+  // The default written out is the same sweep: its id does not move.
+  CHECK(parse(kHead + horizons + "predictor = \"anchor\"\n").canonical() == plain.canonical());
+  const auto d = parse(kHead + horizons + "predictor = \"disturbance\"\npast = 10\n");
+  CHECK(d.predictor == anemone::analysis::Predictor::Disturbance);
+  CHECK(d.past_s == 10.0);
+  CHECK(d.canonical() != plain.canonical());
+  CHECK(d.canonical()["eval"]["predictor"] == "disturbance");
+  CHECK_THROWS_WITH(parse(kHead + horizons + "predictor = \"kalman\"\n"),
+                    Catch::Contains("[eval] predictor") && Catch::Contains("unknown predictor"));
+  CHECK_THROWS_WITH(parse(kHead + horizons + "past = 10\n"),
+                    Catch::Contains("[eval] past") && Catch::Contains("disturbance"));
+  CHECK_THROWS_WITH(parse(kHead + "[eval]\nhorizons = [5, \"inf\"]\npredictor = \"disturbance\"\n"),
+                    Catch::Contains("every horizon finite"));
+}

@@ -59,8 +59,10 @@ struct ModelReportRequest {
   std::string mission;
   std::vector<double> horizons_s = {analysis::kInfiniteHorizon};  // seconds; inf allowed
   std::optional<double> warmup_s;  // default: analysis::default_warmup_s(rate), as `eval`
-  Provenance provenance;           // database, program, date, command: the caller's; the
-                                   // mission's dataset hash is added here
+  analysis::Predictor predictor = analysis::Predictor::Anchor;  // as eval --predictor
+  double past_s = 0.0;                                          // as eval --past
+  Provenance provenance;  // database, program, date, command: the caller's; the
+                          // mission's dataset hash is added here
 };
 
 // The report input of `request` from the mission store, with the calls `anemone eval` makes
@@ -80,6 +82,8 @@ ModelReportInput load_model_report(logger::MissionStore& store, const ModelRepor
 ModelReportInput model_report_input(const std::vector<analysis::ModelFile>& models,
                                     const analysis::SequenceSet& data,
                                     const std::vector<double>& horizons_s,
-                                    std::optional<double> warmup_s);
+                                    std::optional<double> warmup_s,
+                                    analysis::Predictor predictor = analysis::Predictor::Anchor,
+                                    double past_s = 0.0);
 
 }  // namespace anemone::reports

@@ -64,6 +64,9 @@ struct SweepSpec {
 
   std::vector<std::string> horizons = {"inf"};  // canonical: "2", "0.5", "inf"
   std::optional<double> warmup_s;               // eval --warmup; default: eval's
+  // eval --predictor and --past (docs/evaluation.md); the default, anchor, keeps every sweep id.
+  analysis::Predictor predictor = analysis::Predictor::Anchor;
+  double past_s = 0.0;
   RankBy rank_by;
 
   // [retrain] (written by `anemone retrain`): this sweep retrains configurations of the sweep
