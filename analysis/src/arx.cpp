@@ -239,6 +239,21 @@ ArxModel fit_arx(const std::vector<Eigen::MatrixXd>& inputs,
   return model;
 }
 
+namespace {
+
+// A channel's coefficients in regressor() order: a, then b per input, then c.
+Eigen::VectorXd coefficients(const ArxChannel& ch, Eigen::Index inputs) {
+  Eigen::VectorXd theta(parameter_count(ch.orders, inputs));
+  theta.head(ch.orders.na) = ch.a;
+  for (Eigen::Index j = 0; j < inputs; ++j) {
+    theta.segment(ch.orders.na + j * ch.orders.nb, ch.orders.nb) = ch.b.row(j).transpose();
+  }
+  theta(theta.size() - 1) = ch.c;
+  return theta;
+}
+
+}  // namespace
+
 Eigen::MatrixXd simulate_arx(const ArxModel& model, const Eigen::MatrixXd& inputs,
                              const Eigen::MatrixXd& measured) {
   assert(inputs.rows() == measured.rows());
@@ -250,12 +265,7 @@ Eigen::MatrixXd simulate_arx(const ArxModel& model, const Eigen::MatrixXd& input
     const ArxChannel& ch = model.channels[static_cast<std::size_t>(c)];
     const Eigen::Index n0 = std::min(n, history(ch.orders));
     y.col(c).head(n0) = measured.col(c).head(n0);  // initial conditions: measured values
-    Eigen::VectorXd theta(parameter_count(ch.orders, inputs.cols()));
-    theta.head(ch.orders.na) = ch.a;
-    for (Eigen::Index j = 0; j < inputs.cols(); ++j) {
-      theta.segment(ch.orders.na + j * ch.orders.nb, ch.orders.nb) = ch.b.row(j).transpose();
-    }
-    theta(theta.size() - 1) = ch.c;
+    const Eigen::VectorXd theta = coefficients(ch, inputs.cols());
     Eigen::VectorXd phi(theta.size());
     auto sim = y.col(c);
     for (Eigen::Index k = n0; k < n; ++k) {
@@ -274,20 +284,14 @@ Eigen::MatrixXd predict_arx_windows(const ArxModel& model, const Eigen::MatrixXd
   for (Eigen::Index c = 0; c < measured.cols(); ++c) {
     const ArxChannel& ch = model.channels[static_cast<std::size_t>(c)];
     const Eigen::Index n0 = std::min(n, history(ch.orders));
-    Eigen::VectorXd theta(parameter_count(ch.orders, inputs.cols()));
-    theta.head(ch.orders.na) = ch.a;
-    for (Eigen::Index j = 0; j < inputs.cols(); ++j) {
-      theta.segment(ch.orders.na + j * ch.orders.nb, ch.orders.nb) = ch.b.row(j).transpose();
-    }
-    theta(theta.size() - 1) = ch.c;
+    const Eigen::VectorXd theta = coefficients(ch, inputs.cols());
     Eigen::VectorXd phi(theta.size());
     Eigen::VectorXd sim = measured.col(c);  // the measured past; each window overwrites its own
     for (Eigen::Index k0 = 0; k0 < n; k0 += h) {
       const Eigen::Index end = std::min<Eigen::Index>(n, k0 + h);
       // The window's past is measured: restore what the previous window predicted over it.
-      sim.segment(std::max<Eigen::Index>(0, k0 - h), k0 - std::max<Eigen::Index>(0, k0 - h)) =
-          measured.col(c).segment(std::max<Eigen::Index>(0, k0 - h),
-                                  k0 - std::max<Eigen::Index>(0, k0 - h));
+      const Eigen::Index previous = std::max<Eigen::Index>(0, k0 - h);
+      sim.segment(previous, k0 - previous) = measured.col(c).segment(previous, k0 - previous);
       y(k0, c) = measured(k0, c);
       for (Eigen::Index k = k0 + 1; k < end; ++k) {
         if (k < n0) {

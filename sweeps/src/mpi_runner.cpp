@@ -589,11 +589,23 @@ class Root {
     outcome.result = r.result.empty() ? nlohmann::json() : nlohmann::json::parse(r.result);
     outcome.curve = r.curve.empty() ? nlohmann::json() : nlohmann::json::parse(r.curve);
     outcome.model = r.model;
-    store_->finish(r.key, id, outcome, r.seconds > 0 ? r.seconds : seconds);
+    if (!store_->finish(r.key, id, outcome, r.seconds > 0 ? r.seconds : seconds)) {
+      store_s_ += since(start);
+      lost_lease(r.key, rank);
+      return;
+    }
     ++finished_;
     count_rank(rank);
     store_s_ += since(start);
     log_trial(*by_key_.at(r.key), outcome, r.seconds, rank);
+  }
+
+  // A rank's result whose lease another worker took over meanwhile: not stored, said.
+  void lost_lease(const std::string& key, int rank) {
+    if (!options_.log) return;
+    options_.log("warning: trial " + key.substr(0, 12) + " on rank " + std::to_string(rank) +
+                 ": its lease passed to another worker meanwhile, so this run's result is not "
+                 "stored (the other run's is)");
   }
 
   void count_rank(int rank) {
@@ -649,7 +661,10 @@ class Root {
       store_->release(trial.key, me);
       return;
     }
-    store_->finish(trial.key, me, outcome, since(start));
+    if (!store_->finish(trial.key, me, outcome, since(start))) {
+      lost_lease(trial.key, 0);
+      return;
+    }
     ++finished_;
     ++finished_by_root_;
     count_rank(0);

@@ -164,7 +164,14 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
           ws.release(trial.key, me);
           continue;
         }
-        ws.finish(trial.key, me, outcome, since(start));
+        if (!ws.finish(trial.key, me, outcome, since(start))) {
+          if (options.log) {
+            options.log("warning: trial " + trial.key.substr(0, 12) +
+                        ": its lease passed to another worker meanwhile, so this run's result "
+                        "is not stored (the other run's is)");
+          }
+          continue;
+        }
         ++finished_here;
         if (options.log) {
           options.log(std::string(outcome.done ? "done " : "FAILED ") + trial.key.substr(0, 12) +

@@ -340,7 +340,7 @@ void TrialStore::save_checkpoint(const std::string& key, const WorkerId& worker,
   s.run();
 }
 
-void TrialStore::finish(const std::string& key, const WorkerId& worker, const TrialOutcome& outcome,
+bool TrialStore::finish(const std::string& key, const WorkerId& worker, const TrialOutcome& outcome,
                         double seconds) {
   auto s = db_.prepare(
       "UPDATE trials SET state = ?, reason = ?, result = ?, curve = ?, model = ?, "
@@ -373,6 +373,7 @@ void TrialStore::finish(const std::string& key, const WorkerId& worker, const Tr
       .bind(9, key)
       .bind(10, worker.text());
   s.run();
+  return db_.changes() > 0;
 }
 
 void TrialStore::release(const std::string& key, const WorkerId& worker) {

@@ -98,7 +98,10 @@ TEST_CASE("report refuses an unknown format and a missing model with exit code 1
           "--out names the report's folder");
   refused({"--model", f.model, "--mission", "approach", "--out", out, "--warmup", "-5"},
           "--warmup must be a number of seconds >= 0, got -5");
-  refused({"--out", out, "--horizons", "5"}, "--horizons and --warmup go with --model");
+  refused({"--out", out, "--horizons", "5"},
+          "--horizons, --warmup, --predictor and --past go with --model");
+  refused({"--out", out, "--predictor", "disturbance"},
+          "--horizons, --warmup, --predictor and --past go with --model");
   CHECK_FALSE(std::filesystem::exists(out));
   CHECK_FALSE(std::filesystem::exists("-"));
 }

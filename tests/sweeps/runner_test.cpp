@@ -179,3 +179,41 @@ TEST_CASE("a damaged checkpoint is said in the log and its trial starts afresh t
   CHECK(warned == 1);
   CHECK(results(dir / "s.db") == results(dir / "reference.db"));
 }
+
+TEST_CASE("a worker that lost its trial's lease cannot store its result over the new owner's",
+          "[sweeps][runner]") {
+  anemone::test::TempDir dir;
+  std::atomic<bool> stop{true};
+  sw::RunOptions options;
+  options.stop = &stop;
+  REQUIRE(run(dir / "s.db", options).pending == 4);  // the sweep planned, nothing run
+  auto db = schema::Database::open(dir / "s.db");
+  sw::TrialStore store(db);
+  const std::string id = store.get_sweep("").id;
+  // Worker a (another host) holds every trial; b takes one over once a's lease has expired.
+  const sw::WorkerId a{"elsewhere", 1, 0};
+  const sw::WorkerId b{"elsewhere", 2, 0};
+  std::vector<std::string> held;
+  for (int i = 0; i < 4; ++i) held.push_back(store.claim(id, a, 60.0)->key);
+  CHECK_FALSE(store.claim(id, b, 60.0));        // every lease alive
+  const auto taken = store.claim(id, b, -1.0);  // a's leases are older than -1 s: expired
+  REQUIRE(taken);
+  CHECK(taken->key == held.front());
+  sw::TrialOutcome a_result;
+  a_result.done = false;
+  a_result.reason = "a's run";
+  CHECK_FALSE(store.finish(taken->key, a, a_result, 1.0));  // lost: nothing stored
+  CHECK_FALSE(store.heartbeat(taken->key, a));
+  sw::TrialOutcome b_result;
+  b_result.done = false;
+  b_result.reason = "b's run";
+  CHECK(store.finish(taken->key, b, b_result, 2.0));
+  CHECK_FALSE(store.finish(taken->key, b, b_result, 2.0));  // finished: not twice
+  CHECK(store.finish(held[1], a, a_result, 1.0));           // a's other trials are still a's
+  for (const auto& t : store.trials(id)) {
+    if (t.key == taken->key) {
+      CHECK(t.state == "failed");
+      CHECK(t.reason == "b's run");
+    }
+  }
+}

@@ -128,8 +128,11 @@ class TrialStore {
   bool heartbeat(const std::string& key, const WorkerId& worker);
   void save_checkpoint(const std::string& key, const WorkerId& worker, const std::string& bytes);
   // Stores the outcome (done: result, curve and model in one transaction; failed: the reason).
-  void finish(const std::string& key, const WorkerId& worker, const TrialOutcome& outcome,
-              double seconds);
+  // False, storing nothing, when the trial is no longer this worker's running trial (its lease
+  // expired and another worker took it over, or it was finished meanwhile): the result of a
+  // worker that lost its lease is not counted twice.
+  [[nodiscard]] bool finish(const std::string& key, const WorkerId& worker,
+                            const TrialOutcome& outcome, double seconds);
   // Back to pending (an interrupted trial), keeping its checkpoint.
   void release(const std::string& key, const WorkerId& worker);
 
