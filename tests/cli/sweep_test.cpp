@@ -785,3 +785,39 @@ TEST_CASE("a sweep refuses results of another kernel build", "[cli][sweep]") {
     CHECK(other.err.find("generic") != std::string::npos);
   }
 }
+
+TEST_CASE("[eval] predictor = \"disturbance\" scores each trial as eval --predictor does",
+          "[cli][sweep]") {
+  anemone::test::TempDir dir;
+  const auto db = dir / "a.db";
+  const std::string eval_table = "[eval]\nhorizons = [5]\npredictor = \"disturbance\"\npast = 10\n";
+  anemone::test::write_file(dir / "d.toml", fast_spec(eval_table));
+  auto r = run_anemone({"--db", db.string(), "sweep", "run", (dir / "d.toml").string(), "--json"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto j = sweep_results(db);
+  REQUIRE(j["trials"].size() == 2);
+  const auto& trial = j["trials"][0];
+  const auto file = dir / "t.model";
+  REQUIRE(run_anemone({"--db", db.string(), "sweep", "export-model", "--trial",
+                       trial["key"].get<std::string>(), "--out", file.string()})
+              .exit_code == 0);
+  auto e =
+      run_anemone({"--db", db.string(), "eval", "--model", file.string(), "--mission", "approach",
+                   "--horizon", "5", "--predictor", "disturbance", "--past", "10", "--json"});
+  INFO(e.err);
+  REQUIRE(e.exit_code == 0);
+  const auto ej = nlohmann::json::parse(e.out);
+  CHECK(ej["predictor"] == "disturbance");
+  for (const char* out : {"depth", "heading"}) {
+    INFO(out);
+    CHECK(trial["metrics"]["5"][out]["rmse"].get<double>() ==
+          ej["outputs"][out]["rmse"].get<double>());
+  }
+  // The same spec with the anchor predictor is another sweep whose metrics differ.
+  anemone::test::write_file(dir / "a.toml", fast_spec("[eval]\nhorizons = [5]\n"));
+  REQUIRE(run_anemone({"--db", db.string(), "sweep", "run", (dir / "a.toml").string()}).exit_code ==
+          0);
+  auto list = run_anemone({"--db", db.string(), "sweep", "list", "--json"});
+  CHECK(nlohmann::json::parse(list.out)["sweeps"].size() == 2);
+}
