@@ -226,7 +226,17 @@ class Channel {
       std::this_thread::sleep_for(pause);
       pause = std::min(pause * 2, std::chrono::microseconds(2000));
     }
+    // A cancelled request still has to complete (MPI_Cancel, then MPI_Test) before its buffer
+    // may be freed. One that has not completed within a short while keeps its buffer until the
+    // process ends, rather than being freed under a send still in flight.
     for (auto& p : outbox_) p.request.cancel();
+    const auto until = Clock::now() + std::chrono::milliseconds(200);
+    for (auto& p : outbox_) {
+      while (p.request.active() && !p.request.test() && Clock::now() < until)
+        std::this_thread::sleep_for(std::chrono::microseconds(50));
+      // Left to the end of the process on purpose: MPI may still read it.
+      if (p.request.active() && !p.request.test()) static_cast<void>(p.archive.release());
+    }
     outbox_.clear();
   }
 
