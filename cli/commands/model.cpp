@@ -559,6 +559,11 @@ void print_eval_text(const an::EvaluationReport& r) {
             << (std::isfinite(r.horizon_s) ? format_double(r.horizon_s) + " s" : "inf")
             << ", warm-up " << format_double(r.warmup_s) << " s, " << r.segments << " segment(s), "
             << r.windows << " window(s), " << r.samples << " evaluated samples\n";
+  if (r.predictor == an::Predictor::Disturbance) {
+    std::cout << "predictor disturbance: each window holds the model's error rate over the past "
+              << format_double(r.past_s)
+              << " s; arx is its k-step predictor from the measured past (docs/evaluation.md)\n";
+  }
   std::printf("%-14s %-10s %12s %9s %9s %12s\n", "model", "output", "RMSE", "NRMSE", "fit %",
               "max |e|");
   auto rows = [](const std::string& name, const std::vector<an::OutputReport>& outputs) {

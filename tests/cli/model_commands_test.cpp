@@ -574,3 +574,24 @@ TEST_CASE("train --seeds writes one ensemble file that eval, predict and model s
   CHECK(both.exit_code != 0);
   CHECK(both.err.find("either --seed or --seeds") != std::string::npos);
 }
+
+TEST_CASE("eval --predictor disturbance says so, writes the estimate, and needs a finite horizon",
+          "[cli][model]") {
+  auto& f = fixture();
+  auto model = (f.dir / "dist.model").string();
+  REQUIRE(f.train(model, "2").exit_code == 0);
+  const auto csv = (f.dir / "dist.csv").string();
+  auto r =
+      run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach", "--horizon",
+                   "2", "--predictor", "disturbance", "--past", "4", "--export-predictions", csv});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.find("predictor disturbance: each window holds the model's error rate over the "
+                   "past 4 s") != std::string::npos);
+  const std::string text = anemone::test::read_file(csv);
+  CHECK(text.rfind("segment,time_s,warmup,depth,depth_model,depth_disturbance,heading,", 0) == 0);
+  auto inf = run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
+                          "--predictor", "disturbance"});
+  CHECK(inf.exit_code == 1);
+  CHECK(inf.err.find("give a finite --horizon") != std::string::npos);
+}
