@@ -122,7 +122,16 @@ DataSplit split_data(const std::vector<Sequence>& data, const TrainOptions& opti
   // blocks of held / val_blocks samples (the last one takes the remainder), block b ending at
   // total (b + 1) / val_blocks, so that the last one is the tail of the data.
   std::vector<std::pair<Index, Index>> blocks;  // [begin, end) in that count
-  if (options.val_folds > 0) {
+  if (!options.val_sequences.empty()) {
+    Index offset = 0;
+    for (std::size_t s = 0; s < data.size(); ++s) {
+      const Index T = data[s].inputs.rows();
+      if (std::find(options.val_sequences.begin(), options.val_sequences.end(),
+                    static_cast<int>(s)) != options.val_sequences.end())
+        blocks.emplace_back(offset, offset + T);
+      offset += T;
+    }
+  } else if (options.val_folds > 0) {
     const Index k = options.val_folds, f = options.val_fold;
     blocks.emplace_back(total * f / k, total * (f + 1) / k);
   } else {
@@ -296,7 +305,10 @@ int auto_cv_folds(const std::vector<Sequence>& data, const TrainOptions& options
   plain.cv_folds = 0;
   const auto windows = static_cast<Index>(split_data(data, plain).windows.size());
   const bool one_step = options.batch_windows == 0 || windows <= options.batch_windows;
-  return windows > 0 && one_step ? kAutoCvFolds : 0;
+  if (windows == 0 || !one_step) return 0;
+  // Several sequences: one fold per sequence, at most kMaxSequenceFolds (whole sequences).
+  const auto sequences = static_cast<int>(data.size());
+  return sequences >= 2 ? std::min(sequences, kMaxSequenceFolds) : kAutoCvFolds;
 }
 
 namespace {
@@ -327,6 +339,7 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   if (options.cv_folds == TrainOptions::kCvAuto) {
     TrainOptions resolved = options;
     resolved.cv_folds = auto_cv_folds(data, options);
+    resolved.cv_by_sequence = true;
     return train_batch(network, data, resolved, state, on_epoch);
   }
   if (options.cv_folds > 1) return train_batch_cv(network, data, options, state, on_epoch);
@@ -608,13 +621,23 @@ TrainSummary train_batch_cv(DynamicNetwork& network, const std::vector<Sequence>
   std::vector<std::vector<double>> curves;  // per fold: validation loss / the start's, epoch 0..
   std::vector<std::vector<double>> raw;
   bool starts_scored = true;  // every fold scored its start (a linear or given start)
+  // With several sequences (segments, missions) the folds are whole sequences, sequence s of N
+  // in fold s * K / N, as the choices' folds are (pipeline.hpp, choice_folds()): a new recording
+  // is what the model meets next. One sequence: consecutive blocks of its samples.
+  const int sequences = static_cast<int>(data.size());
   for (int f = 0; f < options.cv_folds; ++f) {
     DynamicNetwork fold(network.spec());
     fold.set_parameters(network.parameters());
     TrainOptions o = options;
     o.cv_folds = 0;
-    o.val_folds = options.cv_folds;
-    o.val_fold = f;
+    if (options.cv_by_sequence && sequences >= 2) {
+      for (int s = 0; s < sequences; ++s) {
+        if (s * options.cv_folds / sequences == f) o.val_sequences.push_back(s);
+      }
+    } else {
+      o.val_folds = options.cv_folds;
+      o.val_fold = f;
+    }
     TrainerState s;
     const TrainSummary r = train_batch(fold, data, o, s,
                                        relabel(

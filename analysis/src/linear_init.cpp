@@ -327,7 +327,9 @@ void initialize_linear(DynamicNetwork& network, const std::vector<Sequence>& dat
   try {
     // A cross-validation fold's linear start sees its training parts only, never its validation
     // block (TrainOptions::val_folds); otherwise all the data, as eval's ARX baseline.
-    arx = fit_linear_model(options.val_folds > 0 ? split_data(data, options).train : data);
+    arx = fit_linear_model(options.val_folds > 0 || !options.val_sequences.empty()
+                               ? split_data(data, options).train
+                               : data);
   } catch (const Error&) {
     // Too little data for the ARX grid (segments shorter than its largest lags): no linear
     // model to start from, so the bypass stays silent (its sum layer zero, held by Adam) and the

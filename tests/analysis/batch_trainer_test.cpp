@@ -605,3 +605,28 @@ TEST_CASE("normalization maps training data to zero mean and unit spread and bac
   CHECK_THROWS_WITH(Normalization::Fit(inputs, bad, {}, {{"depth", "m", false}}),
                     Catch::Contains("depth"));
 }
+
+TEST_CASE("cross-validated stopping's auto folds are whole sequences when there are several",
+          "[analysis][batch]") {
+  Random random(21);
+  TrainOptions o;
+  o.init_kind = InitKind::Linear;
+  o.window = 200;
+  o.warmup = 20;
+  o.batch_windows = 0;  // one Adam step an epoch: where auto applies
+  // One sequence: 3 blocks; several: one fold per sequence, at most 5.
+  CHECK(auto_cv_folds(anemone::test::simulated_system(random, 1, 600), o) == kAutoCvFolds);
+  CHECK(auto_cv_folds(anemone::test::simulated_system(random, 2, 300), o) == 2);
+  CHECK(auto_cv_folds(anemone::test::simulated_system(random, 7, 100), o) == kMaxSequenceFolds);
+  // A fold of whole sequences validates on exactly them and trains on the rest.
+  const auto data = anemone::test::simulated_system(random, 3, 300);
+  TrainOptions v = o;
+  v.val_fraction = 0.2;  // ignored: the named sequences are the validation
+  v.val_sequences = {1};
+  const DataSplit split = split_data(data, v);
+  REQUIRE(split.validation.size() == 1);
+  CHECK(split.validation[0].inputs == data[1].inputs);
+  REQUIRE(split.train.size() == 2);
+  CHECK(split.train[0].inputs == data[0].inputs);
+  CHECK(split.train[1].inputs == data[2].inputs);
+}

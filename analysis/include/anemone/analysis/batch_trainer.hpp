@@ -75,6 +75,8 @@ InitialState parse_initial_state(std::string_view text);  // "zero" | "observer"
 
 // The folds of TrainOptions::kCvAuto (chosen on the SISO systems, bench/RESULTS.md).
 inline constexpr int kAutoCvFolds = 3;
+// With several sequences, auto's folds are whole sequences, at most this many.
+inline constexpr int kMaxSequenceFolds = 5;
 
 struct TrainOptions {
   int epochs = 300;  // passes over the training windows
@@ -114,6 +116,13 @@ struct TrainOptions {
   // cv_folds trains each fold with.
   Index val_folds = 0;
   Index val_fold = 0;
+  // The validation samples as these whole sequences (indices into the data; the rest trains).
+  // Set by cross-validated stopping for its folds of whole sequences, never stored in a
+  // checkpoint (the folds are not checkpointed); empty: val_folds or the tail.
+  std::vector<int> val_sequences;
+  // Cross-validated stopping's folds are whole sequences when there are at least 2 (set when
+  // cv_folds = kCvAuto is resolved; transient like val_sequences).
+  bool cv_by_sequence = false;
   // The number of epochs chosen by cross-validation on the training data (docs/engine.md,
   // "Cross-validated stopping"): the network is trained cv_folds times, each time with one of
   // cv_folds blocks as validation (val_folds), up to the budget above (epochs, min_steps, and
