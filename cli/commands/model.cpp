@@ -958,9 +958,10 @@ void show_one_model(const std::string& path, const an::ModelFile& model) {
     std::cout << "  chosen by cross-validation: " << choice_text(j["recipe"]) << "\n";
     for (const auto& [name, score] : j["recipe"]["scores"].items()) {
       std::string folds;
-      for (const auto& e : score["folds"])
+      for (const auto& e : score["folds"]) {
         folds.append(folds.empty() ? "" : " ")
             .append(e.is_number() ? fixed(e.get<double>(), 6) : "-");
+      }
       std::cout << "    " << name << " per fold: " << folds << '\n';
     }
   }

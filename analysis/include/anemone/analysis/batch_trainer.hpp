@@ -116,13 +116,6 @@ struct TrainOptions {
   // cv_folds trains each fold with.
   Index val_folds = 0;
   Index val_fold = 0;
-  // The validation samples as these whole sequences (indices into the data; the rest trains).
-  // Set by cross-validated stopping for its folds of whole sequences, never stored in a
-  // checkpoint (the folds are not checkpointed); empty: val_folds or the tail.
-  std::vector<int> val_sequences;
-  // Cross-validated stopping's folds are whole sequences when there are at least 2 (set when
-  // cv_folds = kCvAuto is resolved; transient like val_sequences).
-  bool cv_by_sequence = false;
   // The number of epochs chosen by cross-validation on the training data (docs/engine.md,
   // "Cross-validated stopping"): the network is trained cv_folds times, each time with one of
   // cv_folds blocks as validation (val_folds), up to the budget above (epochs, min_steps, and
@@ -149,10 +142,17 @@ struct TrainOptions {
   // Linear: the main stack's dynamic neurons start with the linear model's dominant poles
   // (seed_layer_poles(), linear_init.hpp) instead of their random draw.
   bool linear_poles = false;
+  // Cross-validated stopping's folds are whole sequences when there are at least 2 (set when
+  // cv_folds = kCvAuto is resolved; transient like val_sequences).
+  bool cv_by_sequence = false;
   // Linear: the outputs (indices, increasing) that start from the random draw instead: their
   // linear path silent (release_outputs(), linear_init.hpp), their layer output weights drawn
   // (`train --linear-outputs`). Empty: every output gets the linear start.
   std::vector<int> random_outputs;
+  // The validation samples as these whole sequences (indices into the data; the rest trains),
+  // overriding val_folds, val_fraction and val_blocks. Set by cross-validated stopping for its
+  // folds of whole sequences, never stored in a checkpoint (the folds are not checkpointed).
+  std::vector<int> val_sequences;
   InitialState initial_state = InitialState::Zero;  // Observer needs a linear stack
   AdamOptions adam;                                 // lr above overrides adam.lr
   LbfgsOptions lbfgs;
