@@ -62,6 +62,12 @@ void ProtocolOptions::validate() const {
     throw Error("evaluation: a horizon of " + format_double(horizon_s) + " s at " +
                 format_double(rate_hz) + " Hz is less than one sample");
   }
+  if (!(past_s >= 0.0) || !std::isfinite(past_s)) {
+    throw Error(
+        "evaluation: the past of the disturbance predictor (--past) must be a finite "
+        "number of seconds >= 0, got " +
+        format_double(past_s));
+  }
   if (!(warmup_s >= 0.0) || !std::isfinite(warmup_s)) {
     throw Error("evaluation: the warm-up must be a finite number of seconds >= 0, got " +
                 format_double(warmup_s));

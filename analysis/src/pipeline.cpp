@@ -1200,14 +1200,27 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
   const std::string baselines = baselines_to_json(BaselineModels{});
   const ChoiceFolds folds = choice_folds(data);
   choice.fold_kind = folds.kind;
+  if (callbacks.log) {
+    const std::string how = std::to_string(folds.folds()) + "-fold cross-validation (" +
+                            (folds.kind == "block" ? std::string("consecutive blocks")
+                                                   : "leave one " + folds.kind + " out") +
+                            ") on the training data";
+    callbacks.log(recipes ? "choosing the recipe (linear, poles or deep) by " + how +
+                                " (--recipe linear|poles|deep skips this)"
+                          : "choosing each output's start (the linear start or the layers "
+                            "alone) by " +
+                                how + " (--linear-outputs auto; all, none or CHANNELS chooses)");
+  }
   for (const std::string& recipe : candidates) {
     TrainOptionValues options = given;
     options["recipe"] = recipe;
-    if (!recipes) options.erase("linear-outputs");  // auto: each candidate's own start
-    // The start's candidates stop on their fold's validation tail, not on folds of their own
-    // (--cv-folds auto would train each candidate four times on short folds): both candidates
-    // are judged alike, at a quarter of the cost.
-    if (!recipes) options.try_emplace("cv-folds", "0");
+    if (!recipes) {
+      options.erase("linear-outputs");  // auto: each candidate's own start
+      // The start's candidates stop on their fold's validation tail, not on folds of their own
+      // (--cv-folds auto would train each candidate four times on short folds): both candidates
+      // are judged alike, at a quarter of the cost.
+      options.try_emplace("cv-folds", "0");
+    }
     TrainJob job = make_train_job(options);
     job.options.threads = threads;
     // The folds keep the epochs' budget on long data (kLongDataStepsPerEpoch): the candidates are

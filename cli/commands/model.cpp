@@ -201,17 +201,8 @@ std::string choice_text(const nlohmann::json& recipe) {
 an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionValues& options,
                                       const an::SequenceSet& data, int threads,
                                       logger::StopSignals& signals, std::string& stop_reason) {
-  const bool recipes = an::recipe_is_auto(options);
-  if (!recipes && !an::start_is_auto(options)) return an::choose_recipe(options, data);  // none
-  const an::ChoiceFolds folds = an::choice_folds(data);
-  const std::string how = std::to_string(folds.folds()) + "-fold cross-validation (" +
-                          (folds.kind == "block" ? std::string("consecutive blocks")
-                                                 : "leave one " + folds.kind + " out") +
-                          ") on the training data";
-  ctx.log(recipes ? "choosing the recipe (linear, poles or deep) by " + how +
-                        " (--recipe linear|poles|deep skips this)"
-                  : "choosing each output's start (the linear start or the layers alone) by " +
-                        how + " (--linear-outputs auto; all, none or CHANNELS chooses)");
+  if (!an::recipe_is_auto(options) && !an::start_is_auto(options))
+    return an::choose_recipe(options, data);  // nothing to run
   an::TrainCallbacks callbacks;
   callbacks.log = [&](const std::string& line) { ctx.log(line); };
   callbacks.on_epoch = [&](const an::EpochReport&, const an::TrainerState&) {
@@ -629,7 +620,6 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
     outputs.push_back(an::model_output({m}, data, mode, online, a.warmup));
   const double horizon_s = an::parse_horizon(a.horizon);
   const an::Predictor predictor = an::parse_predictor(a.predictor);
-  if (!(a.past >= 0.0) || !std::isfinite(a.past)) throw Error("--past must be >= 0 seconds");
   if (predictor == an::Predictor::Disturbance && !std::isfinite(horizon_s)) {
     throw Error("--predictor disturbance predicts windows: give a finite --horizon");
   }

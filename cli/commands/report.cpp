@@ -114,7 +114,6 @@ void run_report(const Context& ctx, const ReportArgs& a) {
   }
   request.warmup_s = a.warmup;
   request.predictor = analysis::parse_predictor(a.predictor);
-  if (!(a.past >= 0) || !std::isfinite(a.past)) throw Error("--past must be >= 0 seconds");
   if (a.past > 0 && request.predictor != analysis::Predictor::Disturbance)
     throw Error("--past goes with --predictor disturbance");
   request.past_s = a.past;

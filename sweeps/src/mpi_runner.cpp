@@ -612,10 +612,7 @@ class Root {
 
   // A rank's result whose lease another worker took over meanwhile: not stored, said.
   void lost_lease(const std::string& key, int rank) {
-    if (!options_.log) return;
-    options_.log("warning: trial " + key.substr(0, 12) + " on rank " + std::to_string(rank) +
-                 ": its lease passed to another worker meanwhile, so this run's result is not "
-                 "stored (the other run's is)");
+    if (options_.log) options_.log(lost_lease_warning(key, " on rank " + std::to_string(rank)));
   }
 
   void count_rank(int rank) {

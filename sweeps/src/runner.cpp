@@ -165,11 +165,7 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
           continue;
         }
         if (!ws.finish(trial.key, me, outcome, since(start))) {
-          if (options.log) {
-            options.log("warning: trial " + trial.key.substr(0, 12) +
-                        ": its lease passed to another worker meanwhile, so this run's result "
-                        "is not stored (the other run's is)");
-          }
+          if (options.log) options.log(lost_lease_warning(trial.key));
           continue;
         }
         ++finished_here;

@@ -343,4 +343,10 @@ std::optional<an::ModelFile> decode_checkpoint(const std::string& bytes, const s
   }
 }
 
+std::string lost_lease_warning(const std::string& key, const std::string& where) {
+  return "warning: trial " + key.substr(0, 12) + where +
+         ": its lease passed to another worker meanwhile, so this run's result is not stored "
+         "(the other run's is)";
+}
+
 }  // namespace anemone::sweeps

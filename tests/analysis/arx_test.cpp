@@ -186,8 +186,10 @@ TEST_CASE("free-run simulation uses its own past outputs, never the measured one
   CHECK(sim(1, 1) != measured(1, 1));
 }
 
-TEST_CASE("free-run simulation of a fitted model follows the same recursion by hand",
-          "[analysis][arx][simulation]") {
+namespace {
+
+// y(k) = 0.5 y(k-1) + 2 u(k-1) + 1: one output, one input, na = nb = nk = 1.
+aa::ArxModel hand_model() {
   aa::ArxModel m;
   m.inputs = 1;
   aa::ArxChannel ch;
@@ -196,6 +198,14 @@ TEST_CASE("free-run simulation of a fitted model follows the same recursion by h
   ch.b = Eigen::MatrixXd::Constant(1, 1, 2.0);
   ch.c = 1.0;
   m.channels.push_back(ch);
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("free-run simulation of a fitted model follows the same recursion by hand",
+          "[analysis][arx][simulation]") {
+  const aa::ArxModel m = hand_model();
   Eigen::MatrixXd u(4, 1), y(4, 1);
   u << 1, 2, 3, 4;
   y << 10, 0, 0, 0;
@@ -268,14 +278,7 @@ TEST_CASE("ARX refuses training segments too short for its orders", "[analysis][
 
 TEST_CASE("under the disturbance predictor ARX predicts each window from the measured past",
           "[analysis][arx][evaluation][disturbance]") {
-  aa::ArxModel m;
-  m.inputs = 1;
-  aa::ArxChannel ch;
-  ch.orders = {1, 1, 1};
-  ch.a = Eigen::VectorXd::Constant(1, -0.5);
-  ch.b = Eigen::MatrixXd::Constant(1, 1, 2.0);
-  ch.c = 1.0;
-  m.channels.push_back(ch);
+  const aa::ArxModel m = hand_model();
   Eigen::MatrixXd u(6, 1), y(6, 1);
   u << 1, 2, 3, 4, 5, 6;
   y << 10, 0, 0, 20, 0, 0;

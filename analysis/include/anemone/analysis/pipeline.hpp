@@ -240,7 +240,7 @@ TrainSummary fit_model(ModelFile& model, const SequenceSet& data,
 // at least 2 segments, else kRecipeFolds consecutive blocks of the samples (counted over the
 // segments in order). With more than kMaxGroupFolds groups, kMaxGroupFolds folds of whole groups
 // (group g of G in fold g * K / G: neighbours together).
-constexpr int kMaxGroupFolds = 5;
+constexpr int kMaxGroupFolds = kMaxSequenceFolds;  // batch_trainer.hpp: the same rule
 struct ChoiceFolds {
   std::string kind;                                // "mission", "segment" or "block"
   std::vector<SequenceSet> train;                  // per fold: what the fold trains on

@@ -125,6 +125,10 @@ std::optional<analysis::ModelFile> decode_checkpoint(const std::string& bytes,
                                                      const std::string& key,
                                                      std::string* warning = nullptr);
 
+// What a runner logs when TrialStore::finish() refused a result: the trial's lease passed to
+// another worker meanwhile (`where`: "" or " on rank N").
+std::string lost_lease_warning(const std::string& key, const std::string& where = "");
+
 // The sequences of `missions` from `data`, appended in the order given (as load_sequences does).
 analysis::SequenceSet gather(const std::map<std::string, analysis::SequenceSet>& data,
                              const std::vector<std::string>& missions);
