@@ -26,7 +26,9 @@
 # The sysid pairs run when sample_missions/sysid/ holds control.csv and state.csv (imported
 # with sample_rov.toml: the same data for any binary, also one older than the plan), else when
 # `anemone simulate --help` lists a sysid plan (simulated, seed 1); otherwise they are skipped
-# and say so. TRAIN OPTIONS are appended to every `train` of every case.
+# and say so. TRAIN OPTIONS are appended to every `train` of every case; EVAL_OPTS="..." to
+# every `eval` of the cases scored at 5 s (tartan10, tartan20, sample5s), e.g.
+# EVAL_OPTS="--predictor input-disturbance".
 #
 # Writes OUT_DIR/suite.tsv (the table, full precision: the file --compare reads), suite.md (the
 # same as Markdown, with the command, binary, wall time per case and load), raw.tsv (every
@@ -120,6 +122,7 @@ suite_start=$(date +%s)
 load_start=$(uptime)
 log "binary $anemone, seeds $seeds, cases:$cases"
 [[ ${#train_opts[@]} -eq 0 ]] || log "train options: ${train_opts[*]}"
+[[ -z ${EVAL_OPTS:-} ]] || log "eval options (5 s cases): $EVAL_OPTS"
 
 # --- Cascaded Tanks: single network and ensemble, free run on the validation sequence ---------
 case_tanks() {
@@ -235,7 +238,8 @@ print(", ".join("%s %.4g (hold %.4g, ARX %.4g)" % (c, m["rmse"], d["baselines"][
     # shellcheck disable=SC2054  # the commas are the channel lists
     if [[ $protocol == sample5s ]]; then
       targs=(--rate 10 --horizon 5 --inputs tau_x,tau_z,tau_N --outputs depth,heading)
-      eargs=(--horizon 5) suffix="" metric="RMSE at 5 s"
+      # shellcheck disable=SC2206  # EVAL_OPTS: options, split on spaces
+      eargs=(--horizon 5 ${EVAL_OPTS:-}) suffix="" metric="RMSE at 5 s"
     else
       targs=(--rate 10 --inputs tau_x,tau_z,tau_N --outputs depth_rate,heading_rate)
       eargs=(--horizon inf) suffix="_rates" metric="RMSE free run"
@@ -256,7 +260,7 @@ mv "$out/suite_table.tsv" "$out/suite.tsv"
 {
   echo "# bench/suite.sh"
   echo
-  echo "- command: \`ANEMONE=$anemone SEEDS=\"$seeds\" SUITE_CASES=\"${SUITE_CASES:-all}\" bench/suite.sh $out${previous:+ --compare $previous}${train_opts[*]:+ ${train_opts[*]}}\`"
+  echo "- command: \`ANEMONE=$anemone SEEDS=\"$seeds\"${EVAL_OPTS:+ EVAL_OPTS=\"$EVAL_OPTS\"} SUITE_CASES=\"${SUITE_CASES:-all}\" bench/suite.sh $out${previous:+ --compare $previous}${train_opts[*]:+ ${train_opts[*]}}\`"
   echo "- binary: \`$("$anemone" --version 2>/dev/null | head -1 || echo "?")\`, sha256 $(sha256sum "$anemone" | cut -c1-16)"
   echo "- wall time: $wall s; load average (1, 5, 15 min) at the start ${load_start##*average: }, at the end ${load_end##*average: }"
   echo "- RMSE in each output's unit; mean over the seeds; bold: the mean beats hold and ARX"

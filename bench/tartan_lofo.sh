@@ -46,7 +46,8 @@ for seed in ${SEEDS:-1 2}; do
   for k in 0 1 2 3 4 5 6; do
     A train --mission "tartan_${k}a" --rate "$rate" --horizon 5 --seed "$seed" "$@" \
       --out "$out/m.model" >/dev/null
-    A eval --model "$out/m.model" --mission "tartan_${k}b" --horizon 5 --json |
+    # shellcheck disable=SC2086  # EVAL_OPTS: options, split on spaces
+    A eval --model "$out/m.model" --mission "tartan_${k}b" --horizon 5 ${EVAL_OPTS:-} --json |
       tee "$out/eval_seed${seed}_file$k.json" | python3 -c '
 import json, sys
 d = json.load(sys.stdin)

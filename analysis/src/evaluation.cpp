@@ -2,6 +2,7 @@
 
 #include "anemone/analysis/evaluation.hpp"
 
+#include <Eigen/Cholesky>
 #include <cmath>
 #include <ostream>
 
@@ -87,11 +88,21 @@ std::int64_t ProtocolOptions::past_samples() const {
 Predictor parse_predictor(std::string_view text) {
   if (text == "anchor") return Predictor::Anchor;
   if (text == "disturbance") return Predictor::Disturbance;
-  throw Error("unknown predictor '" + std::string(text) + "': expected anchor or disturbance");
+  if (text == "input-disturbance") return Predictor::InputDisturbance;
+  throw Error("unknown predictor '" + std::string(text) +
+              "': expected anchor, disturbance or input-disturbance");
 }
 
 std::string to_string(Predictor predictor) {
-  return predictor == Predictor::Disturbance ? "disturbance" : "anchor";
+  switch (predictor) {
+    case Predictor::Disturbance:
+      return "disturbance";
+    case Predictor::InputDisturbance:
+      return "input-disturbance";
+    case Predictor::Anchor:
+      break;
+  }
+  return "anchor";
 }
 
 std::vector<HorizonWindow> make_windows(std::int64_t samples, std::int64_t horizon_samples) {
@@ -151,6 +162,152 @@ Eigen::MatrixXd anchor_with_disturbance(const Eigen::MatrixXd& measured,
   return reported;
 }
 
+namespace {
+
+// The input-disturbance fit of one window (the protocol in evaluation.hpp): the past's anchored
+// residuals in output scales, and the ridge, as functions of c in input scales.
+class InputDisturbanceFit {
+ public:
+  InputDisturbanceFit(const Eigen::MatrixXd& measured, WindowSimulator& simulator,
+                      std::size_t segment, Eigen::Index lead, Eigen::Index first, Eigen::Index k0,
+                      Eigen::Index end, const std::vector<bool>& is_angle)
+      : measured_(measured),
+        simulator_(simulator),
+        segment_(segment),
+        lead_(lead),
+        first_(first),
+        k0_(k0),
+        end_(end),
+        is_angle_(is_angle),
+        input_scale_(simulator.input_scale()),
+        output_scale_(simulator.output_scale()) {}
+
+  // The re-simulated output over [lead, end) with c (input scales) added to the inputs.
+  Eigen::MatrixXd run(const Eigen::VectorXd& c) const {
+    const Eigen::RowVectorXd offset = c.transpose().cwiseProduct(input_scale_);
+    return simulator_.simulate(segment_, lead_, end_, offset);
+  }
+
+  // Residuals over j = first + 1 .. k0 and outputs; a non-finite measurement gives 0.
+  Eigen::VectorXd residuals(const Eigen::MatrixXd& run) const {
+    const Eigen::Index n = k0_ - first_;
+    const Eigen::Index outputs = measured_.cols();
+    Eigen::VectorXd r(n * outputs);
+    const Eigen::Index f = first_ - lead_;  // row of `first` in the run
+    for (Eigen::Index j = 1; j <= n; ++j) {
+      for (Eigen::Index o = 0; o < outputs; ++o) {
+        double e = (measured_(first_ + j, o) - measured_(first_, o)) -
+                   (run(f + j, o) - run(f, o));
+        if (is_angle_.size() > static_cast<std::size_t>(o) && is_angle_[o])
+          e = std::remainder(e, 360.0);
+        r((j - 1) * outputs + o) = std::isfinite(e) ? e / output_scale_(o) : 0.0;
+      }
+    }
+    return r;
+  }
+
+  double ridge() const { return kInputDisturbanceRidge * static_cast<double>(k0_ - first_); }
+  double cost(const Eigen::VectorXd& r, const Eigen::VectorXd& c) const {
+    return r.squaredNorm() + ridge() * c.squaredNorm();
+  }
+
+ private:
+  const Eigen::MatrixXd& measured_;
+  WindowSimulator& simulator_;
+  std::size_t segment_;
+  Eigen::Index lead_, first_, k0_, end_;
+  const std::vector<bool>& is_angle_;
+  Eigen::RowVectorXd input_scale_, output_scale_;
+};
+
+struct FittedWindow {
+  Eigen::VectorXd c;    // input scales
+  Eigen::MatrixXd run;  // [lead, end) with c
+};
+
+// Gauss-Newton from the better of c = 0 and `start`, forward-difference Jacobian, a step kept
+// only when it lowers the cost (halved up to twice otherwise).
+FittedWindow fit_input_disturbance(const InputDisturbanceFit& fit, const Eigen::VectorXd& start) {
+  constexpr double kStep = 1e-4;  // finite-difference step in input scales
+  FittedWindow best{Eigen::VectorXd::Zero(start.size()), {}};
+  best.run = fit.run(best.c);
+  Eigen::VectorXd r = fit.residuals(best.run);
+  double cost = fit.cost(r, best.c);
+  if (start.size() > 0 && start.squaredNorm() > 0.0) {
+    Eigen::MatrixXd run = fit.run(start);
+    const Eigen::VectorXd rs = fit.residuals(run);
+    if (const double cs = fit.cost(rs, start); cs < cost) {
+      best = {start, std::move(run)};
+      r = rs;
+      cost = cs;
+    }
+  }
+  const Eigen::Index n = start.size();
+  for (int it = 0; it < kInputDisturbanceIterations; ++it) {
+    Eigen::MatrixXd J(r.size(), n);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      Eigen::VectorXd c = best.c;
+      c(i) += kStep;
+      J.col(i) = (fit.residuals(fit.run(c)) - r) / kStep;
+    }
+    Eigen::MatrixXd A = J.transpose() * J;
+    A.diagonal().array() += fit.ridge();
+    const Eigen::VectorXd g = J.transpose() * r + fit.ridge() * best.c;
+    Eigen::VectorXd step = -A.ldlt().solve(g);
+    bool improved = false;
+    for (int halving = 0; halving < 3 && !improved; ++halving, step /= 2.0) {
+      const Eigen::VectorXd c = best.c + step;
+      if (!c.allFinite()) break;
+      Eigen::MatrixXd run = fit.run(c);
+      const Eigen::VectorXd rc = fit.residuals(run);
+      if (const double cc = fit.cost(rc, c); cc < cost) {
+        best = {c, std::move(run)};
+        r = rc;
+        cost = cc;
+        improved = true;
+      }
+    }
+    if (!improved || step.norm() < 1e-6) break;
+  }
+  return best;
+}
+
+}  // namespace
+
+Eigen::MatrixXd anchor_with_input_disturbance(const Eigen::MatrixXd& measured,
+                                              const Eigen::MatrixXd& model,
+                                              std::int64_t horizon_samples,
+                                              std::int64_t past_samples,
+                                              WindowSimulator& simulator, std::size_t segment,
+                                              const std::vector<bool>& is_angle,
+                                              Eigen::MatrixXd* offsets) {
+  Eigen::MatrixXd reported = anchor(measured, model, horizon_samples);
+  const Eigen::Index inputs = simulator.input_scale().size();
+  if (offsets) offsets->setZero(model.rows(), inputs);
+  if (horizon_samples <= 0) return reported;
+  const Eigen::Index earliest = std::max<std::int64_t>(0, simulator.earliest(segment));
+  Eigen::VectorXd previous = Eigen::VectorXd::Zero(inputs);
+  for (const HorizonWindow& w : make_windows(model.rows(), horizon_samples)) {
+    const Eigen::Index k0 = w.begin;
+    const Eigen::Index first = std::max<Eigen::Index>(earliest, k0 - past_samples);
+    if (k0 - first < 2) continue;  // too short a past: the anchored free run
+    const Eigen::Index lead = std::max<Eigen::Index>(earliest, first - past_samples);
+    const InputDisturbanceFit fit(measured, simulator, segment, lead, first, k0, w.end, is_angle);
+    const FittedWindow fitted = fit_input_disturbance(fit, previous);
+    previous = fitted.c;
+    const Eigen::Index r0 = k0 - lead;  // row of k0 in the run
+    const Eigen::Index len = w.end - k0;
+    reported.middleRows(k0, len) =
+        (fitted.run.middleRows(r0, len).rowwise() - fitted.run.row(r0)).rowwise() +
+        measured.row(k0);
+    if (offsets) {
+      const Eigen::RowVectorXd c = fitted.c.transpose().cwiseProduct(simulator.input_scale());
+      offsets->middleRows(k0, len).rowwise() = c;
+    }
+  }
+  return reported;
+}
+
 SampleMask evaluated_mask(std::int64_t samples, std::int64_t warmup_samples) {
   SampleMask mask = SampleMask::Constant(samples, true);
   mask.head(std::min(samples, std::max<std::int64_t>(0, warmup_samples))).setConstant(false);
@@ -159,14 +316,25 @@ SampleMask evaluated_mask(std::int64_t samples, std::int64_t warmup_samples) {
 
 ProtocolOutput apply_protocol(const std::vector<Eigen::MatrixXd>& measured,
                               const std::vector<Eigen::MatrixXd>& model_free_run,
-                              const ProtocolOptions& options, bool anchored) {
+                              const ProtocolOptions& options, bool anchored,
+                              WindowSimulator* simulator, const std::vector<bool>& is_angle) {
   options.validate();
   check_segments(measured, model_free_run, "model");
   const std::int64_t h = anchored ? options.horizon_samples() : 0;
   const std::int64_t w = options.warmup_samples();
+  if (anchored && options.input_disturbance() && !simulator) {
+    throw Error("evaluation: the input-disturbance predictor re-simulates the model; it needs "
+                "the model, not only its output");
+  }
   ProtocolOutput out;
   for (std::size_t s = 0; s < measured.size(); ++s) {
-    if (anchored && options.disturbance()) {
+    if (anchored && options.input_disturbance()) {
+      Eigen::MatrixXd offsets;
+      out.reported.push_back(anchor_with_input_disturbance(measured[s], model_free_run[s], h,
+                                                           options.past_samples(), *simulator, s,
+                                                           is_angle, &offsets));
+      out.input_disturbance.push_back(std::move(offsets));
+    } else if (anchored && options.disturbance()) {
       Eigen::MatrixXd rate;
       out.reported.push_back(anchor_with_disturbance(measured[s], model_free_run[s], h,
                                                      options.past_samples(), &rate));
@@ -186,7 +354,8 @@ void write_predictions_csv(std::ostream& out, const std::vector<std::string>& ou
                            const std::vector<std::int64_t>& segment_ids,
                            const std::vector<double>& segment_start_s, double rate_hz,
                            const std::vector<Eigen::MatrixXd>& measured,
-                           const ProtocolOutput& protocol) {
+                           const ProtocolOutput& protocol,
+                           const std::vector<std::string>& input_names) {
   const std::size_t n = measured.size();
   if (segment_ids.size() != n || segment_start_s.size() != n || protocol.reported.size() != n ||
       protocol.evaluated.size() != n) {
@@ -198,10 +367,17 @@ void write_predictions_csv(std::ostream& out, const std::vector<std::string>& ou
   const bool disturbance = !protocol.disturbance.empty();
   if (disturbance && protocol.disturbance.size() != n)
     throw Error("predictions CSV: the disturbance does not match the segments");
+  const bool input_disturbance = !protocol.input_disturbance.empty();
+  if (input_disturbance && protocol.input_disturbance.size() != n)
+    throw Error("predictions CSV: the input disturbance does not match the segments");
   out << "segment,time_s,warmup";
   for (const std::string& name : output_names) {
     out << ',' << logger::csv_field(name) << ',' << logger::csv_field(name + "_model");
     if (disturbance) out << ',' << logger::csv_field(name + "_disturbance");
+  }
+  if (input_disturbance) {
+    for (const std::string& name : input_names)
+      out << ',' << logger::csv_field(name + "_disturbance");
   }
   out << '\n';
   for (std::size_t s = 0; s < n; ++s) {
@@ -212,6 +388,13 @@ void write_predictions_csv(std::ostream& out, const std::vector<std::string>& ou
       throw Error("predictions CSV: segment " + std::to_string(s) + " does not match " +
                   std::to_string(output_names.size()) + " outputs");
     }
+    if (input_disturbance &&
+        (protocol.input_disturbance[s].rows() != y.rows() ||
+         protocol.input_disturbance[s].cols() != static_cast<Eigen::Index>(input_names.size()))) {
+      throw Error("predictions CSV: segment " + std::to_string(s) +
+                  "'s input disturbance does not match " + std::to_string(input_names.size()) +
+                  " inputs");
+    }
     for (Eigen::Index k = 0; k < y.rows(); ++k) {
       // The same time formula as logger::Segment (start + k / rate), not an accumulated sum.
       out << format_int(segment_ids[s]) << ','
@@ -220,6 +403,10 @@ void write_predictions_csv(std::ostream& out, const std::vector<std::string>& ou
       for (Eigen::Index c = 0; c < y.cols(); ++c) {
         out << ',' << format_double(y(k, c)) << ',' << format_double(rep(k, c));
         if (disturbance) out << ',' << format_double(protocol.disturbance[s](k, c));
+      }
+      if (input_disturbance) {
+        for (Eigen::Index i = 0; i < protocol.input_disturbance[s].cols(); ++i)
+          out << ',' << format_double(protocol.input_disturbance[s](k, i));
       }
       out << '\n';
     }
@@ -259,8 +446,8 @@ EvaluationReport evaluate(const EvaluationInput& input, const BaselineModels& ba
   report.rate_hz = protocol.rate_hz;
   report.horizon_s = protocol.horizon_s;
   report.warmup_s = protocol.warmup_s;
-  report.predictor = protocol.disturbance() ? Predictor::Disturbance : Predictor::Anchor;
-  report.past_s = protocol.disturbance()
+  report.predictor = protocol.from_past() ? protocol.predictor : Predictor::Anchor;
+  report.past_s = protocol.from_past()
                       ? static_cast<double>(protocol.past_samples()) / protocol.rate_hz
                       : 0.0;
   report.horizon_samples = protocol.horizon_samples();
@@ -269,7 +456,8 @@ EvaluationReport evaluate(const EvaluationInput& input, const BaselineModels& ba
   report.input_names = input.input_names;
   for (const Eigen::MatrixXd& y : input.measured) report.total_samples += y.rows();
 
-  const ProtocolOutput model = apply_protocol(input.measured, input.model, protocol, true);
+  const ProtocolOutput model =
+      apply_protocol(input.measured, input.model, protocol, true, input.simulator, is_angle);
   report.windows = model.windows;
   report.samples = model.evaluated_samples;
   report.outputs = output_reports(
@@ -283,14 +471,14 @@ EvaluationReport evaluate(const EvaluationInput& input, const BaselineModels& ba
     }
   }
 
-  // The baselines stay themselves under the disturbance predictor: hold holds, and ARX is its
-  // own k-step predictor from the measured outputs.
+  // The baselines stay themselves under either disturbance predictor: hold holds, and ARX is
+  // its own k-step predictor from the measured outputs.
   ProtocolOptions baseline_protocol = protocol;
   baseline_protocol.predictor = Predictor::Anchor;
   for (BaselineRun& run : run_baselines(baselines, input.inputs, input.measured)) {
     ProtocolOutput out =
         apply_protocol(input.measured, run.free_run, baseline_protocol, run.anchored);
-    if (run.name == kArxBaseline && protocol.disturbance()) {
+    if (run.name == kArxBaseline && protocol.from_past()) {
       for (std::size_t s = 0; s < input.measured.size(); ++s) {
         out.reported[s] = predict_arx_windows(*baselines.arx, input.inputs[s], input.measured[s],
                                               protocol.horizon_samples());

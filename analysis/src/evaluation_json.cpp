@@ -35,7 +35,7 @@ std::string report_to_json(const EvaluationReport& r, int indent) {
   doc["horizon_s"] = number(r.horizon_s);  // null: infinite horizon (pure simulation)
   doc["warmup_s"] = number(r.warmup_s);
   doc["predictor"] = to_string(r.predictor);
-  if (r.predictor == Predictor::Disturbance) doc["past_s"] = number(r.past_s);
+  if (r.predictor != Predictor::Anchor) doc["past_s"] = number(r.past_s);
   doc["rate_hz"] = number(r.rate_hz);
   doc["horizon_samples"] = r.horizon_samples;
   doc["warmup_samples"] = r.warmup_samples;
@@ -99,6 +99,12 @@ std::string report_to_json(const EvaluationReport& r, int indent) {
             "predictor disturbance: y_rep(k) = y_model(k) - y_model(k0) + y(k0) + b (k - k0), b "
             "the least-squares slope of y - y_model over the past round(past_s * rate_hz) "
             "samples up to k0; arx: its k-step predictor from the measured past; hold unchanged"},
+           {"input_disturbance",
+            "predictor input-disturbance: y_rep(k) = y_c(k) - y_c(k0) + y(k0), y_c the model "
+            "re-simulated from its free-run state at k0 - 2 p with a constant c added to every "
+            "input, c fitted by Gauss-Newton to the anchored error over the past p samples "
+            "(output scales, ridge 1e-3 p |c / input scale|^2); arx and hold as for "
+            "disturbance"},
            {"warmup", "the first round(warmup_s * rate_hz) samples of each segment are excluded"},
            {"residuals",
             "rho(tau) of r = y - y_rep, means removed, pairs within a segment, "

@@ -1411,7 +1411,8 @@ double parse_horizon(std::string_view text) {
 EvaluationReport evaluate_output(const ModelFile& first_model, const SequenceSet& data,
                                  const std::vector<Matrix>& output, double horizon_s,
                                  std::optional<double> warmup_s, bool residual_tests,
-                                 Predictor predictor, double past_s) {
+                                 Predictor predictor, double past_s,
+                                 const std::vector<ModelFile>* ensemble) {
   EvaluationInput input;
   for (const auto& c : data.output_channels) input.outputs.push_back({c.name, c.unit, c.is_angle});
   for (const auto& c : data.input_channels) input.input_names.push_back(c.name);
@@ -1425,6 +1426,12 @@ EvaluationReport evaluate_output(const ModelFile& first_model, const SequenceSet
   options.protocol.predictor = predictor;
   options.protocol.past_s = past_s;
   options.residual_tests = residual_tests;
+  std::unique_ptr<WindowSimulator> simulator;
+  if (options.protocol.input_disturbance()) {
+    simulator = ensemble ? make_window_simulator(*ensemble, data, warmup_s)
+                         : make_window_simulator({first_model}, data, warmup_s);
+    input.simulator = simulator.get();
+  }
   EvaluationReport report = evaluate(input, first_model.baselines(), options);
   if (report.samples < 2) {
     // Metrics over fewer than two samples are NaN (NRMSE and fit divide by their spread): an

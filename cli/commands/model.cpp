@@ -554,6 +554,11 @@ void print_eval_text(const an::EvaluationReport& r) {
     std::cout << "predictor disturbance: each window holds the model's error rate over the past "
               << format_double(r.past_s)
               << " s; arx is its k-step predictor from the measured past (docs/evaluation.md)\n";
+  } else if (r.predictor == an::Predictor::InputDisturbance) {
+    std::cout << "predictor input-disturbance: each window holds a constant on every input, "
+                 "fitted to the past "
+              << format_double(r.past_s)
+              << " s; arx is its k-step predictor from the measured past (docs/evaluation.md)\n";
   }
   std::printf("%-14s %-10s %12s %9s %9s %12s\n", "model", "output", "RMSE", "NRMSE", "fit %",
               "max |e|");
@@ -620,8 +625,12 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
     outputs.push_back(an::model_output({m}, data, mode, online, a.warmup));
   const double horizon_s = an::parse_horizon(a.horizon);
   const an::Predictor predictor = an::parse_predictor(a.predictor);
-  if (predictor == an::Predictor::Disturbance && !std::isfinite(horizon_s)) {
-    throw Error("--predictor disturbance predicts windows: give a finite --horizon");
+  if (predictor != an::Predictor::Anchor && !std::isfinite(horizon_s)) {
+    throw Error("--predictor " + an::to_string(predictor) +
+                " predicts windows: give a finite --horizon");
+  }
+  if (predictor == an::Predictor::InputDisturbance && mode != an::EvalMode::Simulation) {
+    throw Error("--predictor input-disturbance re-simulates the model: it needs --mode simulation");
   }
   std::vector<an::EvaluationReport> members;
   if (models.size() > 1) {
@@ -631,8 +640,9 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
     }
   }
   const std::vector<an::Matrix> predicted = an::ensemble_mean(std::move(outputs));
-  const an::EvaluationReport report =
-      an::evaluate_output(model, data, predicted, horizon_s, a.warmup, true, predictor, a.past);
+  const an::EvaluationReport report = an::evaluate_output(model, data, predicted, horizon_s,
+                                                          a.warmup, true, predictor, a.past,
+                                                          &models);
   const nlohmann::json trainer_loss =
       a.trainer_loss ? trainer_loss_json(model, data) : nlohmann::json();
 
@@ -643,13 +653,22 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
     protocol.warmup_s = report.warmup_s;
     protocol.predictor = predictor;
     protocol.past_s = a.past;
-    auto applied = an::apply_protocol(data.outputs, predicted, protocol);
+    std::vector<bool> is_angle;
+    for (const auto& c : data.output_channels) is_angle.push_back(c.is_angle);
+    const auto simulator = protocol.input_disturbance()
+                               ? an::make_window_simulator(models, data, a.warmup)
+                               : nullptr;
+    auto applied =
+        an::apply_protocol(data.outputs, predicted, protocol, true, simulator.get(), is_angle);
     std::vector<std::string> names;
     for (const auto& c : data.output_channels) names.push_back(c.name);
+    std::vector<std::string> input_names;
+    for (const auto& c : data.input_channels) input_names.push_back(c.name);
     std::vector<std::int64_t> ids;
     for (std::size_t s = 0; s < data.segments(); ++s) ids.push_back(static_cast<std::int64_t>(s));
     logger::write_output(a.predictions, [&](std::ostream& out) -> std::int64_t {
-      an::write_predictions_csv(out, names, ids, data.start_s, data.rate_hz, data.outputs, applied);
+      an::write_predictions_csv(out, names, ids, data.start_s, data.rate_hz, data.outputs, applied,
+                                input_names);
       return 0;
     });
   }
@@ -1073,11 +1092,14 @@ void register_model_commands(CLI::App& app, Context& ctx) {
                    "anchor: each window is the free run anchored at its measured start; "
                    "disturbance: also the model's error rate over the past --past seconds, "
                    "fitted by least squares, held over the window (offset-free, as MPC uses a "
-                   "model; ARX then predicts from the measured past; docs/evaluation.md)")
-      ->check(CLI::IsMember({"anchor", "disturbance"}));
+                   "model; ARX then predicts from the measured past; docs/evaluation.md); "
+                   "input-disturbance: a constant added to each input, fitted to the past "
+                   "--past seconds by re-simulating the model, held over the window (what an "
+                   "autopilot cancels shows as thrust that turns nothing)")
+      ->check(CLI::IsMember({"anchor", "disturbance", "input-disturbance"}));
   eval->add_option("--past", e.past,
-                   "--predictor disturbance: seconds of measured past fitted at each window "
-                   "start (default 0: the horizon)");
+                   "--predictor disturbance or input-disturbance: seconds of measured past "
+                   "fitted at each window start (default 0: the horizon)");
   eval->add_flag("--json", e.json, "Print one JSON document");
   eval->add_flag("--trainer-loss", e.trainer_loss,
                  "Also the batch trainer's loss on this data, split as the trainer splits its "
@@ -1085,7 +1107,8 @@ void register_model_commands(CLI::App& app, Context& ctx) {
                  "training windows, in the model's normalization");
   eval->add_option("--export-predictions", e.predictions,
                    "CSV: segment,time_s,warmup,<channel>,<channel>_model per sample (and "
-                   "<channel>_disturbance with --predictor disturbance)");
+                   "<channel>_disturbance with --predictor disturbance, <input>_disturbance "
+                   "with input-disturbance)");
   eval->callback([&ctx] { run_eval(ctx, e); });
 
   // predict

@@ -114,8 +114,8 @@ void run_report(const Context& ctx, const ReportArgs& a) {
   }
   request.warmup_s = a.warmup;
   request.predictor = analysis::parse_predictor(a.predictor);
-  if (a.past > 0 && request.predictor != analysis::Predictor::Disturbance)
-    throw Error("--past goes with --predictor disturbance");
+  if (a.past > 0 && request.predictor == analysis::Predictor::Anchor)
+    throw Error("--past goes with --predictor disturbance or input-disturbance");
   request.past_s = a.past;
   request.provenance.database = ctx.db_path().string();
   request.provenance.program_version = std::string("anemone ") + ANEMONE_VERSION;
@@ -162,10 +162,12 @@ void register_report(CLI::App& app, Context& ctx) {
       ->type_name("SECONDS");
   cmd->add_option("--predictor", args->predictor,
                   "--model: how each window is predicted, as eval --predictor (anchor, or "
-                  "disturbance: the model's error rate over the past held; docs/evaluation.md)")
-      ->check(CLI::IsMember({"anchor", "disturbance"}));
+                  "disturbance: the model's error rate over the past held; input-disturbance: "
+                  "a constant on each input fitted to the past; docs/evaluation.md)")
+      ->check(CLI::IsMember({"anchor", "disturbance", "input-disturbance"}));
   cmd->add_option("--past", args->past,
-                  "--predictor disturbance: seconds of measured past (default 0: the horizon)")
+                  "--predictor disturbance or input-disturbance: seconds of measured past "
+                  "(default 0: the horizon)")
       ->type_name("SECONDS");
   cmd->callback([args, cmd, &ctx] {
     args->horizons_given = cmd->count("--horizons") > 0;

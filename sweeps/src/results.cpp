@@ -55,15 +55,18 @@ an::ModelFile stored_model(TrialStore& store, const TrialRecord& trial) {
   return an::model_file_from_bytes(store.model(trial.key), "trial " + trial.key.substr(0, 12));
 }
 
-// The metrics of `output` on `data` at each horizon, in a trial's result["metrics"] form.
+// The metrics of `output` on `data` at each horizon, in a trial's result["metrics"] form;
+// `ensemble`: the models whose mean `output` is (the input-disturbance predictor re-simulates
+// them), else `first` alone.
 nlohmann::json metrics_at(const an::ModelFile& first, const an::SequenceSet& data,
                           const std::vector<an::Matrix>& output,
-                          const std::vector<std::string>& horizons, const SweepSpec& spec) {
+                          const std::vector<std::string>& horizons, const SweepSpec& spec,
+                          const std::vector<an::ModelFile>* ensemble = nullptr) {
   nlohmann::json metrics = nlohmann::json::object();
   for (const auto& h : horizons) {
     const auto report =
         an::evaluate_output(first, data, output, an::parse_horizon(h), spec.warmup_s,
-                            /*residual_tests=*/false, spec.predictor, spec.past_s);
+                            /*residual_tests=*/false, spec.predictor, spec.past_s, ensemble);
     const auto j = nlohmann::json::parse(an::report_to_json(report));
     for (const auto& [channel, m] : j["outputs"].items()) {
       metrics[h][channel] = {{"rmse", m["rmse"]},
@@ -138,7 +141,7 @@ std::vector<EnsembleScore> seed_ensemble_scores(schema::Database& db, TrialStore
           data.test_data(Fold::from_json(members.front()->fold), models.front().dataset);
       const auto output =
           an::model_output(models, test, an::EvalMode::Simulation, {}, spec.warmup_s);
-      s.metrics = metrics_at(models.front(), test, output, spec.horizons, spec);
+      s.metrics = metrics_at(models.front(), test, output, spec.horizons, spec, &models);
     }
     scores.push_back(std::move(s));
   }

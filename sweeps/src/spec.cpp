@@ -330,14 +330,16 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
       auto v = w->value<double>();
       if (!v || !(*v >= 0) || !std::isfinite(*v))
         r.fail(w, "[eval] past", "expected a number of seconds >= 0");
-      if (spec.predictor != an::Predictor::Disturbance)
-        r.fail(w, "[eval] past", "applies to predictor = \"disturbance\"");
+      if (spec.predictor == an::Predictor::Anchor)
+        r.fail(w, "[eval] past",
+               "applies to predictor = \"disturbance\" or \"input-disturbance\"");
       spec.past_s = *v;
     }
-    if (spec.predictor == an::Predictor::Disturbance) {
+    if (spec.predictor != an::Predictor::Anchor) {
       for (const auto& h : spec.horizons) {
         if (h == "inf")
-          r.fail(n, "[eval] predictor", "disturbance predicts windows: every horizon finite");
+          r.fail(n, "[eval] predictor",
+                 an::to_string(spec.predictor) + " predicts windows: every horizon finite");
       }
     }
   }
@@ -486,8 +488,8 @@ nlohmann::json SweepSpec::canonical() const {
                        {{"horizons", horizons},
                         {"warmup_s", warmup_s ? nlohmann::json(*warmup_s) : nlohmann::json()}}},
                       {"report", {{"metric", rank_by.metric}, {"horizon", rank_by.horizon}}}};
-  // Only a sweep with the disturbance predictor has its keys, so that every other keeps its id.
-  if (predictor == an::Predictor::Disturbance) {
+  // Only a sweep with a disturbance predictor has its keys, so that every other keeps its id.
+  if (predictor != an::Predictor::Anchor) {
     j["eval"]["predictor"] = an::to_string(predictor);
     j["eval"]["past_s"] = past_s;
   }

@@ -133,7 +133,7 @@ std::vector<TrialSpec> plan_trials(const SweepSpec& spec, const std::vector<Fold
              {{"horizons", spec.horizons},
               {"warmup_s", spec.warmup_s ? nlohmann::json(*spec.warmup_s) : nlohmann::json()}}}};
         if (!t.init_trial.empty()) identity["init"] = t.init_trial;  // other keys unchanged
-        if (spec.predictor == an::Predictor::Disturbance) {          // likewise
+        if (spec.predictor != an::Predictor::Anchor) {               // likewise
           identity["eval"]["predictor"] = an::to_string(spec.predictor);
           identity["eval"]["past_s"] = spec.past_s;
         }

@@ -341,3 +341,96 @@ TEST_CASE("the disturbance predictor holds the model's error rate over the past 
   CHECK(aa::parse_predictor("anchor") == aa::Predictor::Anchor);
   CHECK_THROWS_AS(aa::parse_predictor("kalman"), anemone::Error);
 }
+
+namespace {
+
+// A linear plant as the input-disturbance predictor sees a model: y(k+1) = y(k) + u(k) per
+// channel (an integrator, the worst case for an unmeasured input disturbance), state y(0) = 0 at
+// the segment start; scales 1.
+class IntegratorSimulator final : public aa::WindowSimulator {
+ public:
+  explicit IntegratorSimulator(Eigen::MatrixXd inputs) : inputs_(std::move(inputs)) {}
+  Eigen::MatrixXd simulate(std::size_t, std::int64_t begin, std::int64_t end,
+                           const Eigen::RowVectorXd& offset) override {
+    ++calls;
+    Eigen::RowVectorXd y = Eigen::RowVectorXd::Zero(inputs_.cols());
+    for (std::int64_t k = 0; k < begin; ++k) y += inputs_.row(k);  // the free run's state
+    Eigen::MatrixXd out(end - begin, inputs_.cols());
+    for (std::int64_t k = begin; k < end; ++k) {
+      out.row(k - begin) = y;
+      y += inputs_.row(k) + offset;
+    }
+    return out;
+  }
+  std::int64_t earliest(std::size_t) const override { return 0; }
+  Eigen::RowVectorXd input_scale() const override {
+    return Eigen::RowVectorXd::Ones(inputs_.cols());
+  }
+  Eigen::RowVectorXd output_scale() const override {
+    return Eigen::RowVectorXd::Ones(inputs_.cols());
+  }
+  int calls = 0;
+
+ private:
+  Eigen::MatrixXd inputs_;
+};
+
+}  // namespace
+
+TEST_CASE("the input-disturbance predictor finds a constant input disturbance and predicts with it",
+          "[analysis][evaluation][disturbance]") {
+  // The plant runs with u + d, d = 0.5 unmeasured; the model sees u alone. With a past of 4
+  // samples and a lead-in of 4, every window from the second on recovers d up to the ridge
+  // (1e-3 per past sample against a gain of j for the j-th past sample) and predicts the
+  // window almost exactly, where the anchored free run drifts by d per sample.
+  const Eigen::Index n = 24;
+  Eigen::MatrixXd u(n, 1);
+  for (Eigen::Index k = 0; k < n; ++k) u(k, 0) = std::sin(0.7 * static_cast<double>(k));
+  const double d = 0.5;
+  Eigen::MatrixXd measured(n, 1), model(n, 1);
+  double y = 0, ym = 0;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    measured(k, 0) = y;
+    model(k, 0) = ym;
+    y += u(k, 0) + d;
+    ym += u(k, 0);
+  }
+  IntegratorSimulator simulator(u);
+  Eigen::MatrixXd offsets;
+  const Eigen::MatrixXd rep = aa::anchor_with_input_disturbance(measured, model, 6, 4, simulator,
+                                                                0, {false}, &offsets);
+  const Eigen::MatrixXd anchored = aa::anchor(measured, model, 6);
+  // The first window has no past: the anchored free run, c = 0.
+  CHECK((rep.topRows(6) - anchored.topRows(6)).cwiseAbs().maxCoeff() == 0.0);
+  CHECK(offsets.topRows(6).cwiseAbs().maxCoeff() == 0.0);
+  for (Eigen::Index k = 6; k < n; ++k) {
+    INFO("k = " << k);
+    CHECK_THAT(offsets(k, 0), WithinAbs(d, 1e-3));
+    CHECK_THAT(rep(k, 0), WithinAbs(measured(k, 0), 1e-2));
+  }
+  // The anchored free run misses d per sample: 2.5 at the end of a window of 6.
+  CHECK_THAT(anchored(11, 0) - measured(11, 0), WithinAbs(-2.5, 1e-12));
+  // Through the protocol: the estimate per input in physical units, in the CSV after the outputs.
+  aa::ProtocolOptions o;
+  o.rate_hz = 1.0;
+  o.horizon_s = 6.0;
+  o.past_s = 4.0;
+  o.predictor = aa::Predictor::InputDisturbance;
+  CHECK(o.input_disturbance());
+  CHECK(o.from_past());
+  CHECK_FALSE(o.disturbance());
+  CHECK_THROWS_WITH(aa::apply_protocol({measured}, {model}, o),
+                    Catch::Contains("re-simulates the model"));
+  const aa::ProtocolOutput out = aa::apply_protocol({measured}, {model}, o, true, &simulator,
+                                                    {false});
+  REQUIRE(out.input_disturbance.size() == 1);
+  CHECK(out.disturbance.empty());
+  CHECK((out.reported[0] - rep).cwiseAbs().maxCoeff() == 0.0);
+  std::ostringstream csv;
+  aa::write_predictions_csv(csv, {"y"}, {0}, {0.0}, 1.0, {measured}, out, {"u"});
+  CHECK(csv.str().rfind("segment,time_s,warmup,y,y_model,u_disturbance\n0,0,0,0,0,0\n", 0) == 0);
+  CHECK(aa::parse_predictor("input-disturbance") == aa::Predictor::InputDisturbance);
+  CHECK(aa::to_string(aa::Predictor::InputDisturbance) == "input-disturbance");
+  o.horizon_s = aa::kInfiniteHorizon;
+  CHECK_FALSE(o.input_disturbance());
+}

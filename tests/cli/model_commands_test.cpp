@@ -595,3 +595,36 @@ TEST_CASE("eval --predictor disturbance says so, writes the estimate, and needs 
   CHECK(inf.exit_code == 1);
   CHECK(inf.err.find("give a finite --horizon") != std::string::npos);
 }
+
+TEST_CASE("eval --predictor input-disturbance says so, writes the estimate per input, and needs "
+          "simulation mode",
+          "[cli][model]") {
+  auto& f = fixture();
+  auto model = (f.dir / "input_dist.model").string();
+  REQUIRE(f.train(model, "2").exit_code == 0);
+  const auto csv = (f.dir / "input_dist.csv").string();
+  auto r = run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
+                        "--horizon", "2", "--predictor", "input-disturbance", "--past", "4",
+                        "--export-predictions", csv, "--json"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto j = nlohmann::json::parse(r.out);
+  CHECK(j["predictor"] == "input-disturbance");
+  CHECK(j["past_s"] == 4.0);
+  const std::string text = anemone::test::read_file(csv);
+  const std::string header = text.substr(0, text.find('\n'));
+  CHECK(header ==
+        "segment,time_s,warmup,depth,depth_model,heading,heading_model,tau_x_disturbance,"
+        "tau_z_disturbance,tau_N_disturbance");
+  // The anchored windows differ from the input-disturbance ones (c is fitted, not zero).
+  auto anchored = run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
+                               "--horizon", "2", "--json"});
+  REQUIRE(anchored.exit_code == 0);
+  CHECK(nlohmann::json::parse(anchored.out)["outputs"]["depth"]["rmse"] !=
+        j["outputs"]["depth"]["rmse"]);
+  auto online = run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
+                             "--horizon", "2", "--predictor", "input-disturbance", "--mode",
+                             "prediction"});
+  CHECK(online.exit_code == 1);
+  CHECK(online.err.find("needs --mode simulation") != std::string::npos);
+}

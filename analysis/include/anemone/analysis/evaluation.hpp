@@ -20,8 +20,17 @@
 //                 j = max(0, k0 - p) .. k0, is fitted by least squares with a line a + b (j - k0),
 //                 and the window is predicted with that rate disturbance b held:
 //                     y_rep(k) = y_model(k) - y_model(k0) + y(k0) + b (k - k0)
-//                 (b = 0 with fewer than 2 past samples: the first window of a segment). ARX is
-//                 scored as its own k-step predictor from the measured outputs (its recursion
+//                 (b = 0 with fewer than 2 past samples: the first window of a segment).
+//                 input-disturbance: a constant c added to every input explains the past instead.
+//                 The model is re-simulated (WindowSimulator) from its free-run state at
+//                 k0 - 2p with u + c (a lead-in of p samples, so that its state has taken c in),
+//                 c minimizes the anchored error over the past j = k0 - p .. k0 in units of the
+//                 model's output scales, sum_j,o ((y(j) - y(k0-p)) - (y_c(j) - y_c(k0-p)))^2
+//                 / s_o^2 + kInputDisturbanceRidge * p * |c / s_u|^2 (Gauss-Newton, at most
+//                 kInputDisturbanceIterations steps, from the previous window's c), and
+//                     y_rep(k) = y_c(k) - y_c(k0) + y(k0)
+//                 (c = 0 with fewer than 2 past samples). Under either disturbance predictor ARX
+//                 is scored as its own k-step predictor from the measured outputs (its recursion
 //                 restarted at every window from the measured past), hold as before.
 //   warm-up W s : w = round(W * rate) first samples of each segment are excluded from every
 //                 metric and residual test; they still belong to windows (and are written to the
@@ -47,10 +56,14 @@ namespace anemone::analysis {
 inline constexpr double kInfiniteHorizon = std::numeric_limits<double>::infinity();
 
 // How a window is predicted from the model's free run (the protocol above).
-enum class Predictor { Anchor, Disturbance };
-// "anchor" or "disturbance"; Error naming both otherwise.
+enum class Predictor { Anchor, Disturbance, InputDisturbance };
+// "anchor", "disturbance" or "input-disturbance"; Error naming them otherwise.
 Predictor parse_predictor(std::string_view text);
 std::string to_string(Predictor predictor);
+// The input-disturbance fit's ridge per past sample (in squared input scales) and its
+// Gauss-Newton steps per window.
+inline constexpr double kInputDisturbanceRidge = 1e-3;
+inline constexpr int kInputDisturbanceIterations = 4;
 
 struct ProtocolOptions {
   double rate_hz = 0.0;                 // grid rate of the dataset, > 0
@@ -69,8 +82,30 @@ struct ProtocolOptions {
   // The disturbance predictor's past in samples: round(past_s * rate_hz), the horizon's when
   // past_s is 0.
   std::int64_t past_samples() const;
-  // Whether windows are predicted with the disturbance (a finite horizon and that predictor).
+  // Whether windows are predicted with the output-rate disturbance (a finite horizon and that
+  // predictor), with the input disturbance, or with either (from the measured past).
   bool disturbance() const { return predictor == Predictor::Disturbance && !infinite(); }
+  bool input_disturbance() const {
+    return predictor == Predictor::InputDisturbance && !infinite();
+  }
+  bool from_past() const { return disturbance() || input_disturbance(); }
+};
+
+// What the input-disturbance predictor needs of a model: its output re-simulated over part of a
+// test segment from the state of its free run, with a constant added to every input.
+class WindowSimulator {
+ public:
+  virtual ~WindowSimulator() = default;
+  // The output over samples [begin, end) of test segment `segment` (end - begin rows x outputs,
+  // physical units), starting from the state the free run has at `begin`, with `offset` (one
+  // entry per input, physical units) added to every input sample. Row 0 is sample `begin`.
+  virtual Eigen::MatrixXd simulate(std::size_t segment, std::int64_t begin, std::int64_t end,
+                                   const Eigen::RowVectorXd& offset) = 0;
+  // The first sample a re-simulation may start from (the end of an observer's warm-up, else 0).
+  virtual std::int64_t earliest(std::size_t segment) const = 0;
+  // Scales of the inputs and outputs (the model's normalization), for the fit's units.
+  virtual Eigen::RowVectorXd input_scale() const = 0;
+  virtual Eigen::RowVectorXd output_scale() const = 0;
 };
 
 // A window of samples [begin, end) of one segment.
@@ -96,6 +131,18 @@ Eigen::MatrixXd anchor_with_disturbance(const Eigen::MatrixXd& measured,
                                         const Eigen::MatrixXd& model, std::int64_t horizon_samples,
                                         std::int64_t past_samples, Eigen::MatrixXd* rate = nullptr);
 
+// The input-disturbance predictor's reported output of test segment `segment` (the protocol
+// above; `model` is the free run, which the first window and windows with too short a past
+// keep), and in `offsets` (when given) each sample's window's estimated input disturbance c,
+// samples x inputs in physical units.
+Eigen::MatrixXd anchor_with_input_disturbance(const Eigen::MatrixXd& measured,
+                                              const Eigen::MatrixXd& model,
+                                              std::int64_t horizon_samples,
+                                              std::int64_t past_samples,
+                                              WindowSimulator& simulator, std::size_t segment,
+                                              const std::vector<bool>& is_angle,
+                                              Eigen::MatrixXd* offsets = nullptr);
+
 // true for samples that count in metrics: every sample from index warmup_samples on.
 SampleMask evaluated_mask(std::int64_t samples, std::int64_t warmup_samples);
 
@@ -107,21 +154,29 @@ struct ProtocolOutput {
   // The disturbance predictor: per segment, samples x outputs, each sample's window's estimated
   // output-rate disturbance in units per second (empty for the anchor predictor).
   std::vector<Eigen::MatrixXd> disturbance;
+  // The input-disturbance predictor: per segment, samples x inputs, each sample's window's
+  // estimated input disturbance in physical units (empty otherwise).
+  std::vector<Eigen::MatrixXd> input_disturbance;
   std::int64_t windows = 0;            // total over segments
   std::int64_t evaluated_samples = 0;  // total over segments
 };
 
 // Applies the protocol to every segment. anchored = false reports the free run as it is
-// whatever the horizon (used for the "training_mean" baseline only). Throws anemone::Error when
-// segment counts or shapes differ, or options are invalid.
+// whatever the horizon (used for the "training_mean" baseline only). The input-disturbance
+// predictor needs `simulator` (the model's) and `is_angle` (per output). Throws anemone::Error
+// when segment counts or shapes differ, options are invalid or the simulator is missing.
 ProtocolOutput apply_protocol(const std::vector<Eigen::MatrixXd>& measured,
                               const std::vector<Eigen::MatrixXd>& model_free_run,
-                              const ProtocolOptions& options, bool anchored = true);
+                              const ProtocolOptions& options, bool anchored = true,
+                              WindowSimulator* simulator = nullptr,
+                              const std::vector<bool>& is_angle = {});
 
 // Writes the predictions CSV of `eval --export-predictions`: a header
 //   segment,time_s,warmup,<name>,<name>_model,...   (one pair per output, in order)
 // and with the disturbance predictor a third column per output, <name>_disturbance (the
-// window's estimated rate disturbance, units per second),
+// window's estimated rate disturbance, units per second), with the input-disturbance predictor
+// a column per input after them, <input>_disturbance (physical units; `input_names` then
+// required),
 // then one row per sample of every segment, warm-up rows included (warmup = 1, excluded from
 // metrics), measured and reported values in physical units. segment is segment_ids[s] (the
 // dataset's segment index), time_s = logger::grid_time_s(segment_start_s[s], rate_hz, k) (the
@@ -133,7 +188,8 @@ void write_predictions_csv(std::ostream& out, const std::vector<std::string>& ou
                            const std::vector<std::int64_t>& segment_ids,
                            const std::vector<double>& segment_start_s, double rate_hz,
                            const std::vector<Eigen::MatrixXd>& measured,
-                           const ProtocolOutput& protocol);
+                           const ProtocolOutput& protocol,
+                           const std::vector<std::string>& input_names = {});
 
 // ---- The full evaluation of one model with its baselines ----
 
@@ -149,6 +205,7 @@ struct EvaluationInput {
   std::vector<Eigen::MatrixXd> inputs;    // per test segment: samples x inputs
   std::vector<Eigen::MatrixXd> measured;  // per test segment: samples x outputs
   std::vector<Eigen::MatrixXd> model;     // per test segment: the model's free-run output
+  WindowSimulator* simulator = nullptr;   // the model's, for the input-disturbance predictor
 };
 
 struct EvaluationOptions {

@@ -20,6 +20,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -343,15 +344,26 @@ double default_warmup_s(double rate_hz);
 // "inf" (or "infinity") -> infinity; otherwise a positive number of seconds; Error otherwise.
 double parse_horizon(std::string_view text);
 
+// The input-disturbance predictor's re-simulation (evaluation.hpp, WindowSimulator) of
+// `models` (one, or an ensemble: the mean of their outputs) on `data` in simulation mode, from
+// the states of simulate_model()'s free run with the same `warmup_s`. It copies the models;
+// `data` must outlive it.
+std::unique_ptr<WindowSimulator> make_window_simulator(
+    const std::vector<ModelFile>& models, const SequenceSet& data,
+    std::optional<double> warmup_s = std::nullopt);
+
 // The evaluation of `output` (model_output) on `data` at one horizon, beside the baselines of
 // the first model. `warmup_s` left out is default_warmup_s().
 // `residual_tests` false skips the residual auto- and cross-correlations (the metrics and flags
 // are the same either way; a sweep trial stores metrics only).
-// `predictor` and `past_s` choose the window predictor (evaluation.hpp, ProtocolOptions).
+// `predictor` and `past_s` choose the window predictor (evaluation.hpp, ProtocolOptions). The
+// input-disturbance predictor re-simulates the models whose output `output` is: `ensemble`
+// (simulation mode), or `first_model` alone when it is null.
 EvaluationReport evaluate_output(const ModelFile& first_model, const SequenceSet& data,
                                  const std::vector<Matrix>& output, double horizon_s,
                                  std::optional<double> warmup_s = std::nullopt,
                                  bool residual_tests = true,
-                                 Predictor predictor = Predictor::Anchor, double past_s = 0.0);
+                                 Predictor predictor = Predictor::Anchor, double past_s = 0.0,
+                                 const std::vector<ModelFile>* ensemble = nullptr);
 
 }  // namespace anemone::analysis
