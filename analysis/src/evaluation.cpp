@@ -196,8 +196,7 @@ class InputDisturbanceFit {
     const Eigen::Index f = first_ - lead_;  // row of `first` in the run
     for (Eigen::Index j = 1; j <= n; ++j) {
       for (Eigen::Index o = 0; o < outputs; ++o) {
-        double e = (measured_(first_ + j, o) - measured_(first_, o)) -
-                   (run(f + j, o) - run(f, o));
+        double e = (measured_(first_ + j, o) - measured_(first_, o)) - (run(f + j, o) - run(f, o));
         if (is_angle_.size() > static_cast<std::size_t>(o) && is_angle_[o])
           e = std::remainder(e, 360.0);
         r((j - 1) * outputs + o) = std::isfinite(e) ? e / output_scale_(o) : 0.0;
@@ -274,13 +273,10 @@ FittedWindow fit_input_disturbance(const InputDisturbanceFit& fit, const Eigen::
 
 }  // namespace
 
-Eigen::MatrixXd anchor_with_input_disturbance(const Eigen::MatrixXd& measured,
-                                              const Eigen::MatrixXd& model,
-                                              std::int64_t horizon_samples,
-                                              std::int64_t past_samples,
-                                              WindowSimulator& simulator, std::size_t segment,
-                                              const std::vector<bool>& is_angle,
-                                              Eigen::MatrixXd* offsets) {
+Eigen::MatrixXd anchor_with_input_disturbance(
+    const Eigen::MatrixXd& measured, const Eigen::MatrixXd& model, std::int64_t horizon_samples,
+    std::int64_t past_samples, WindowSimulator& simulator, std::size_t segment,
+    const std::vector<bool>& is_angle, Eigen::MatrixXd* offsets) {
   Eigen::MatrixXd reported = anchor(measured, model, horizon_samples);
   const Eigen::Index inputs = simulator.input_scale().size();
   if (offsets) offsets->setZero(model.rows(), inputs);
@@ -323,8 +319,9 @@ ProtocolOutput apply_protocol(const std::vector<Eigen::MatrixXd>& measured,
   const std::int64_t h = anchored ? options.horizon_samples() : 0;
   const std::int64_t w = options.warmup_samples();
   if (anchored && options.input_disturbance() && !simulator) {
-    throw Error("evaluation: the input-disturbance predictor re-simulates the model; it needs "
-                "the model, not only its output");
+    throw Error(
+        "evaluation: the input-disturbance predictor re-simulates the model; it needs "
+        "the model, not only its output");
   }
   ProtocolOutput out;
   for (std::size_t s = 0; s < measured.size(); ++s) {
@@ -447,9 +444,8 @@ EvaluationReport evaluate(const EvaluationInput& input, const BaselineModels& ba
   report.horizon_s = protocol.horizon_s;
   report.warmup_s = protocol.warmup_s;
   report.predictor = protocol.from_past() ? protocol.predictor : Predictor::Anchor;
-  report.past_s = protocol.from_past()
-                      ? static_cast<double>(protocol.past_samples()) / protocol.rate_hz
-                      : 0.0;
+  report.past_s =
+      protocol.from_past() ? static_cast<double>(protocol.past_samples()) / protocol.rate_hz : 0.0;
   report.horizon_samples = protocol.horizon_samples();
   report.warmup_samples = protocol.warmup_samples();
   report.segments = static_cast<std::int64_t>(input.measured.size());

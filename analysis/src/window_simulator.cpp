@@ -85,15 +85,14 @@ class ModelWindowSimulator final : public WindowSimulator {
     Member::Cursor& c = m.cursors[s];
     if (c.position < 0 || c.position > k) {
       const Index w = m.start[s];
-      c.state = w > 0 ? observe_state(m.network, m.inputs[s],
-                                      m.normalization.normalize_outputs(data_.outputs[s]), w,
-                                      m.workspace)
-                      : m.network.zero_state();
+      c.state =
+          w > 0 ? observe_state(m.network, m.inputs[s],
+                                m.normalization.normalize_outputs(data_.outputs[s]), w, m.workspace)
+                : m.network.zero_state();
       c.position = w;
     }
     if (k > c.position) {
-      m.network.simulate(m.inputs[s].middleRows(c.position, k - c.position), m.workspace,
-                         &c.state);
+      m.network.simulate(m.inputs[s].middleRows(c.position, k - c.position), m.workspace, &c.state);
       c.position = k;
     }
     return c.state;

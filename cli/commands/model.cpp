@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "anemone/analysis/pipeline.hpp"
+#include "anemone/analysis/train.hpp"
 #include "anemone/logger/csv.hpp"
 #include "anemone/logger/export.hpp"
 #include "anemone/logger/recorder.hpp"
@@ -196,26 +197,21 @@ std::string choice_text(const nlohmann::json& recipe) {
   return text + " (" + folds + seconds + ")" + undecided;
 }
 
-// --recipe auto (analysis::choose_recipe) with progress lines and the stop signals; an
-// interrupted choice is an error (nothing is written, nothing to resume).
-an::RecipeChoice choose_recipe_logged(const Context& ctx, const an::TrainOptionValues& options,
-                                      const an::SequenceSet& data, int threads,
-                                      logger::StopSignals& signals, std::string& stop_reason) {
-  if (!an::recipe_is_auto(options) && !an::start_is_auto(options))
-    return an::choose_recipe(options, data);  // nothing to run
-  an::TrainCallbacks callbacks;
-  callbacks.log = [&](const std::string& line) { ctx.log(line); };
-  callbacks.on_epoch = [&](const an::EpochReport&, const an::TrainerState&) {
+// The stop signals as a training callback: SIGINT / SIGTERM stop after the current epoch, the
+// first one's name kept in `stop_reason`.
+an::EpochCallback stop_on_signal(logger::StopSignals& signals, std::string& stop_reason) {
+  return [&](const an::EpochReport&, const an::TrainerState&) {
     if (stop_reason.empty()) stop_reason = signals.take();
     return stop_reason.empty();
   };
-  an::RecipeChoice choice = an::choose_recipe(options, data, callbacks, threads);
-  if (choice.interrupted) {
+}
+
+// An interrupted choice is an error: nothing is written, nothing to resume.
+void refuse_interrupted_choice(const an::TrainResult& trained, const std::string& stop_reason) {
+  if (trained.interrupted_choosing) {
     throw Error("training interrupted by " + stop_reason +
                 " while choosing the recipe; nothing written (run the command again)");
   }
-  ctx.log(choice_text(an::recipe_choice_json(choice)));
-  return choice;
 }
 
 // Whether every member of an ensemble has the same parameters as the first (a seed that changed
@@ -241,44 +237,53 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
     throw Error("--warm-start starts one model from another; --seeds trains an ensemble afresh");
   }
   const std::vector<std::uint64_t> seeds = parse_seed_list(a.seeds);
-  an::TrainJob job = an::make_train_job(a.options);
-  job.exclude = parse_exclusions(a.exclude, a.missions);
-  job.options.threads = a.threads;
   auto db = ctx.open_existing_db();
   logger::MissionStore store(db);
-  std::vector<std::string> hashes;
-  const an::SequenceSet data =
-      an::exclude_time(an::load_sequences(store, a.missions, job.dataset, a.dataset, &hashes,
-                                          [&](const std::string& line) { ctx.log(line); }),
-                       job.exclude);
+  // The data are read once; the recipe is chosen once, with the first seed, for every member,
+  // and the baselines fitted once.
+  std::optional<an::SequenceSet> loaded;
+  std::vector<std::string> loaded_hashes;
   logger::StopSignals signals;
   std::string stop_reason;
-  // The recipe is chosen once, with the first seed, for every member.
-  an::TrainOptionValues first = a.options;
-  first["seed"] = std::to_string(seeds.front());
-  const an::RecipeChoice recipe =
-      choose_recipe_logged(ctx, first, data, a.threads, signals, stop_reason);
-  an::apply_recipe(job, recipe);  // its seed is replaced by each member's below
+  an::TrainRequest request;
+  request.exclude = parse_exclusions(a.exclude, a.missions);
+  request.missions = a.missions;
+  request.threads = a.threads;
+  request.load = [&](const an::DatasetSettings& settings, std::vector<std::string>& hashes) {
+    if (!loaded) {
+      loaded = an::load_sequences(store, a.missions, settings, a.dataset, &loaded_hashes,
+                                  [&](const std::string& line) { ctx.log(line); });
+    }
+    hashes = loaded_hashes;
+    return *loaded;
+  };
+  request.callbacks.log = [&](const std::string& line) { ctx.log(line); };
+  request.callbacks.on_epoch = stop_on_signal(signals, stop_reason);
+  request.on_choice = [&](const an::RecipeChoice& c) {
+    ctx.log(choice_text(an::recipe_choice_json(c)));
+  };
   std::vector<an::ModelFile> models;
   nlohmann::json members = nlohmann::json::array();
+  an::RecipeChoice recipe;
   std::string baselines;
   for (std::size_t i = 0; i < seeds.size(); ++i) {
-    job.options.seed = seeds[i];
-    an::ModelFile model =
-        an::new_model(job, data, a.missions, hashes, baselines.empty() ? nullptr : &baselines);
-    baselines = model.info["baselines"].get<std::string>();
-    if (recipe.selected()) model.info["recipe"] = an::recipe_choice_json(recipe);
-    an::TrainCallbacks callbacks;
-    callbacks.log = [&](const std::string& line) { ctx.log(line); };
-    callbacks.on_epoch = [&](const an::EpochReport&, const an::TrainerState&) {
-      if (stop_reason.empty()) stop_reason = signals.take();
-      return stop_reason.empty();
-    };
-    const an::TrainSummary summary = an::fit_model(model, data, callbacks);
+    request.given = a.options;
+    request.given["seed"] = std::to_string(seeds[i]);
+    if (i > 0) {
+      request.choice = &recipe;
+      request.baselines = [&](const an::SequenceSet&) { return baselines; };
+    }
+    an::TrainResult trained = an::train(request);
+    refuse_interrupted_choice(trained, stop_reason);
+    const an::TrainSummary& summary = trained.summary;
     if (summary.status == an::TrainStatus::Interrupted) {
       throw Error("training interrupted by " + stop_reason + " in member " + std::to_string(i + 1) +
                   " of " + std::to_string(seeds.size()) +
                   "; nothing written (an ensemble is trained again from the start)");
+    }
+    if (i == 0) {
+      recipe = trained.choice;
+      baselines = trained.model.info["baselines"].get<std::string>();
     }
     ctx.log("member " + std::to_string(i + 1) + "/" + std::to_string(seeds.size()) + " (seed " +
             std::to_string(seeds[i]) + "): " + std::string(an::to_string(summary.status)) +
@@ -288,7 +293,7 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
     j["seed"] = seeds[i];
     j.erase("learning_curve");
     members.push_back(j);
-    models.push_back(std::move(model));
+    models.push_back(std::move(trained.model));
   }
   an::save_models(a.out, models, an::parse_archive_format(a.format));
   const bool identical = identical_members(models);
@@ -317,6 +322,45 @@ void run_train_seeds(const Context& ctx, const TrainArgs& a) {
   }
 }
 
+// "training 338 parameters (layers ...) on 4000 samples (1 segment(s)), 300 epochs max, ...".
+std::string training_line(const an::ModelFile& model, const an::SequenceSet& data) {
+  const an::DynamicNetwork network(model.spec);
+  return "training " + std::to_string(network.parameter_count()) + " parameters (layers " +
+         an::layers_text(model.spec) + ") on " + std::to_string(data.samples()) + " samples (" +
+         std::to_string(data.segments()) + " segment(s)), " + std::to_string(model.options.epochs) +
+         " epochs max" +
+         (model.options.min_steps > 0
+              ? " (at least " + std::to_string(model.options.min_steps) + " optimizer steps)"
+              : std::string()) +
+         (model.options.restarts > 1 && model.trainer == an::TrainerKind::Batch
+              ? ", " + std::to_string(model.options.restarts) + " starts"
+              : std::string()) +
+         (model.options.cv_folds > 1 && model.trainer == an::TrainerKind::Batch
+              ? ", epochs chosen over " + std::to_string(model.options.cv_folds) + " folds"
+              : std::string()) +
+         ", " +
+         (model.trainer == an::TrainerKind::Online
+              ? std::string("online")
+              : std::string(an::to_string(model.options.optimizer))) +
+         ", seed " + std::to_string(model.options.seed);
+}
+
+// "fold 1/3  epoch 12/300  loss 0.01  val 0.02 *  ETA 3 s": one progress line of the batch
+// trainer, `epoch_seconds` the smoothed time per epoch.
+std::string epoch_line(const an::EpochReport& r, double epoch_seconds) {
+  return (r.folds > 1 ? (r.fold > 0 ? "fold " + std::to_string(r.fold) + "/" +
+                                          std::to_string(r.folds) + "  "
+                                    : std::string("final  "))
+                      : std::string()) +
+         (r.starts > 1
+              ? "start " + std::to_string(r.start + 1) + "/" + std::to_string(r.starts) + "  "
+              : std::string()) +
+         "epoch " + std::to_string(r.epoch) + "/" + std::to_string(r.epochs) + "  loss " +
+         fixed(r.train_loss, 6) + "  val " +
+         (std::isfinite(r.val_loss) ? fixed(r.val_loss, 6) : "-") + (r.improved ? " *" : "  ") +
+         "  ETA " + duration_text(epoch_seconds * (r.epochs - r.epoch));
+}
+
 void run_train(const Context& ctx, const TrainArgs& a) {
   if (a.out.empty()) throw Error("give --out MODEL");
   // Refused now, not after the training (a folder, a database, a journal).
@@ -325,18 +369,13 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   if (!a.seeds.empty()) return run_train_seeds(ctx, a);
   std::optional<an::ModelFile> from;
   if (!a.warm_start.empty()) from = an::load_model_file(a.warm_start);
-  // A warm start without architecture options trains the model's own (its recipe's) network.
-  const an::TrainOptionValues options = from ? an::warm_start_options(a.options, *from) : a.options;
-  an::TrainJob job = an::make_train_job(options);
-  job.exclude = parse_exclusions(a.exclude, a.missions);
-  job.options.threads = a.threads;
-
-  an::ModelFile checkpoint;
-  const bool resuming = a.resume && std::filesystem::exists(checkpoint_path(a.out));
-  if (resuming) {
+  // The options are refused now, before a checkpoint or the data are read.
+  (void)an::make_train_job(from ? an::warm_start_options(a.options, *from) : a.options);
+  std::optional<an::ModelFile> checkpoint;
+  if (a.resume && std::filesystem::exists(checkpoint_path(a.out))) {
     checkpoint = an::load_model_file(checkpoint_path(a.out));
     ctx.log("resuming from " + checkpoint_path(a.out) + " after epoch " +
-            std::to_string(checkpoint.state.epoch));
+            std::to_string(checkpoint->state.epoch));
   } else if (a.resume) {
     ctx.log("no checkpoint " + checkpoint_path(a.out) + " yet: starting afresh");
   }
@@ -348,49 +387,32 @@ void run_train(const Context& ctx, const TrainArgs& a) {
 
   auto db = ctx.open_existing_db();
   logger::MissionStore store(db);
-  std::vector<std::string> hashes;
-  const an::DatasetSettings& settings = resuming ? checkpoint.dataset : job.dataset;
-  an::SequenceSet data =
-      an::exclude_time(an::load_sequences(store, a.missions, settings, a.dataset, &hashes,
-                                          [&](const std::string& line) { ctx.log(line); }),
-                       job.exclude);
   logger::StopSignals signals;
   std::string stop_reason;
-  an::RecipeChoice recipe;
-  if (!resuming && a.warm_start.empty()) {
-    recipe = choose_recipe_logged(ctx, options, data, a.threads, signals, stop_reason);
-    an::apply_recipe(job, recipe);
-  }
-  an::ModelFile model = resuming ? an::resume_model(std::move(checkpoint), hashes, job.exclude,
-                                                    options, job.options.epochs, a.threads)
-                                 : an::new_model(job, data, a.missions, hashes);
-  if (!resuming) an::record_given_options(model, options);
-  if (recipe.selected()) model.info["recipe"] = an::recipe_choice_json(recipe);
-  if (!resuming && from) {
-    an::warm_start(model, *from);
-    ctx.log("warm start from " + a.warm_start + " (its parameters and normalization" +
-            (options != a.options ? ", and its training options" : "") + ")");
-  }
-
-  const an::DynamicNetwork network(model.spec);
-  ctx.log("training " + std::to_string(network.parameter_count()) + " parameters (layers " +
-          an::layers_text(model.spec) + ") on " + std::to_string(data.samples()) + " samples (" +
-          std::to_string(data.segments()) + " segment(s)), " +
-          std::to_string(model.options.epochs) + " epochs max" +
-          (model.options.min_steps > 0
-               ? " (at least " + std::to_string(model.options.min_steps) + " optimizer steps)"
-               : std::string()) +
-          (model.options.restarts > 1 && model.trainer == an::TrainerKind::Batch
-               ? ", " + std::to_string(model.options.restarts) + " starts"
-               : std::string()) +
-          (model.options.cv_folds > 1 && model.trainer == an::TrainerKind::Batch
-               ? ", epochs chosen over " + std::to_string(model.options.cv_folds) + " folds"
-               : std::string()) +
-          ", " +
-          (model.trainer == an::TrainerKind::Online
-               ? std::string("online")
-               : std::string(an::to_string(model.options.optimizer))) +
-          ", seed " + std::to_string(model.options.seed));
+  an::TrainRequest request;
+  request.given = a.options;
+  request.exclude = parse_exclusions(a.exclude, a.missions);
+  request.missions = a.missions;
+  request.threads = a.threads;
+  request.load = [&](const an::DatasetSettings& settings, std::vector<std::string>& hashes) {
+    return an::load_sequences(store, a.missions, settings, a.dataset, &hashes,
+                              [&](const std::string& line) { ctx.log(line); });
+  };
+  request.warm_start = from ? &*from : nullptr;
+  request.resume = checkpoint ? &*checkpoint : nullptr;
+  request.on_choice = [&](const an::RecipeChoice& c) {
+    ctx.log(choice_text(an::recipe_choice_json(c)));
+  };
+  const an::ModelFile* training = nullptr;  // the model in its fit
+  request.on_start = [&](const an::ModelFile& model, const an::SequenceSet& data,
+                         const an::TrainOptionValues& options) {
+    training = &model;
+    if (from && !checkpoint) {
+      ctx.log("warm start from " + a.warm_start + " (its parameters and normalization" +
+              (options != a.options ? ", and its training options" : "") + ")");
+    }
+    ctx.log(training_line(model, data));
+  };
 
   // SIGINT / SIGTERM (`signals`, above) stop the training after the current epoch, with a
   // checkpoint; the guard restores the signal mask however this function ends.
@@ -398,57 +420,49 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   auto last_checkpoint = std::chrono::steady_clock::now();
   auto last_line = std::chrono::steady_clock::time_point{};
   double epoch_seconds = 0;
-  auto save_checkpoint = [&](const an::TrainerState& state) {
+  auto save_checkpoint = [&](const an::ModelFile& model, const an::TrainerState& state) {
     // Nothing to save online, nor during the random starts (TrainOptions::restarts: they run
     // again on a resume).
     if (model.trainer != an::TrainerKind::Batch || !state.started()) return;
-    an::ModelFile ck = model;
-    ck.parameters = state.parameters;
-    ck.state = state;
-    an::save_model_file(checkpoint_path(a.out), ck);
+    an::save_model_file(checkpoint_path(a.out), an::checkpoint_of(model, state));
     if (stale_checkpoint) {
       ctx.log("replaced " + checkpoint_path(a.out) +
               ", an earlier run's checkpoint, with this run's (--resume continues one)");
       stale_checkpoint = false;
     }
   };
-  an::TrainCallbacks callbacks;
-  callbacks.log = [&](const std::string& line) { ctx.log(line); };
-  callbacks.on_epoch = [&](const an::EpochReport& r, const an::TrainerState& state) {
+  request.callbacks.log = [&](const std::string& line) { ctx.log(line); };
+  const an::EpochCallback stop = stop_on_signal(signals, stop_reason);
+  request.callbacks.on_epoch = [&](const an::EpochReport& r, const an::TrainerState& state) {
+    if (!training) return stop(r, state);  // the choice: no model yet
+    const an::ModelFile& model = *training;
     if (stop_reason.empty()) stop_reason = signals.take();
     epoch_seconds = r.epoch == 1 ? r.seconds : 0.8 * epoch_seconds + 0.2 * r.seconds;
     auto now = std::chrono::steady_clock::now();
     if (now - last_checkpoint > std::chrono::duration<double>(a.checkpoint_every_s) ||
         !stop_reason.empty()) {
-      save_checkpoint(state);
+      save_checkpoint(model, state);
       last_checkpoint = now;
     }
     if (model.trainer == an::TrainerKind::Batch && !ctx.quiet &&
         (tty || ctx.verbose || now - last_line > std::chrono::seconds(5) || r.epoch == r.epochs)) {
       last_line = now;
-      std::string line =
-          (r.folds > 1 ? (r.fold > 0 ? "fold " + std::to_string(r.fold) + "/" +
-                                           std::to_string(r.folds) + "  "
-                                     : std::string("final  "))
-                       : std::string()) +
-          (r.starts > 1
-               ? "start " + std::to_string(r.start + 1) + "/" + std::to_string(r.starts) + "  "
-               : std::string()) +
-          "epoch " + std::to_string(r.epoch) + "/" + std::to_string(r.epochs) + "  loss " +
-          fixed(r.train_loss, 6) + "  val " +
-          (std::isfinite(r.val_loss) ? fixed(r.val_loss, 6) : "-") + (r.improved ? " *" : "  ") +
-          "  ETA " + duration_text(epoch_seconds * (r.epochs - r.epoch));
-      std::cerr << (tty ? "\r" + line + "   " : line + "\n") << std::flush;
+      std::cerr << (tty ? "\r" + epoch_line(r, epoch_seconds) + "   "
+                        : epoch_line(r, epoch_seconds) + "\n")
+                << std::flush;
     }
     return stop_reason.empty();
   };
-  an::TrainSummary summary = an::fit_model(model, data, callbacks);
+  an::TrainResult trained = an::train(request);
+  refuse_interrupted_choice(trained, stop_reason);
+  an::ModelFile& model = trained.model;
+  const an::TrainSummary& summary = trained.summary;
   if (tty && !ctx.quiet && model.trainer == an::TrainerKind::Batch) std::cerr << '\n';
   if (summary.status == an::TrainStatus::NoData) {
     // An untrained network is not a model: write nothing (an earlier file at --out is kept).
     throw Error("nothing to train on: " + summary.message + "; " + a.out + " is not written");
   }
-  save_checkpoint(model.state);
+  save_checkpoint(model, model.state);
   if (stale_checkpoint) {
     std::filesystem::remove(checkpoint_path(a.out));
     ctx.log("removed " + checkpoint_path(a.out) +
@@ -481,7 +495,7 @@ void run_train(const Context& ctx, const TrainArgs& a) {
     nlohmann::json j = an::summary_to_json(summary);
     j["model"] = a.out;
     j["trainer"] = an::to_string(model.trainer);
-    j["parameters"] = network.parameter_count();
+    j["parameters"] = model.network().parameter_count();
     j["max_pole"] = model.network().max_pole_modulus();
     if (model.info.contains("online")) j["online"] = model.info["online"];
     if (model.info.contains("recipe")) j["recipe"] = model.info["recipe"];
@@ -640,9 +654,8 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
     }
   }
   const std::vector<an::Matrix> predicted = an::ensemble_mean(std::move(outputs));
-  const an::EvaluationReport report = an::evaluate_output(model, data, predicted, horizon_s,
-                                                          a.warmup, true, predictor, a.past,
-                                                          &models);
+  const an::EvaluationReport report = an::evaluate_output(
+      model, data, predicted, horizon_s, a.warmup, true, predictor, a.past, &models);
   const nlohmann::json trainer_loss =
       a.trainer_loss ? trainer_loss_json(model, data) : nlohmann::json();
 
@@ -655,9 +668,8 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
     protocol.past_s = a.past;
     std::vector<bool> is_angle;
     for (const auto& c : data.output_channels) is_angle.push_back(c.is_angle);
-    const auto simulator = protocol.input_disturbance()
-                               ? an::make_window_simulator(models, data, a.warmup)
-                               : nullptr;
+    const auto simulator =
+        protocol.input_disturbance() ? an::make_window_simulator(models, data, a.warmup) : nullptr;
     auto applied =
         an::apply_protocol(data.outputs, predicted, protocol, true, simulator.get(), is_angle);
     std::vector<std::string> names;

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "anemone/analysis/train.hpp"
 #include "anemone/analysis/workload.hpp"
 #include "anemone/logger/hash.hpp"
 #include "anemone/schema/error.hpp"
@@ -205,59 +206,48 @@ TrialOutcome run_trial(const TrialSpec& trial, const SweepSpec& spec,
     const auto start = std::chrono::steady_clock::now();
     PhaseClock phases;
     // train: exactly what `anemone train` does with trial.train_command.
-    an::TrainJob job = an::make_train_job(trial.given);
-    job.exclude = trial.fold.train_exclude;
-    job.options.threads = 1;
-    std::vector<std::string> hashes;
-    for (const auto& m : trial.fold.train_missions) hashes.push_back(dataset_hashes.at(m));
-    const an::SequenceSet train_data =
-        an::exclude_time(gather(data, trial.fold.train_missions), job.exclude);
-    phases.lap("data_s");
-    // --recipe auto, as `train` chooses it (a configuration that gives no architecture).
-    an::RecipeChoice recipe;
-    if (!resume && trial.init_trial.empty()) {
-      an::TrainCallbacks choose_callbacks;
-      if (callbacks.on_epoch) {
-        choose_callbacks.on_epoch = [&](const an::EpochReport& r, const an::TrainerState&) {
-          return callbacks.on_epoch(r, [] { return an::ModelFile{}; });
-        };
-      }
-      recipe = an::choose_recipe(trial.given, train_data, choose_callbacks);
-      if (recipe.interrupted) {
-        out.interrupted = true;
-        return out;
-      }
-      an::apply_recipe(job, recipe);
-      phases.lap("recipe_s");
-    }
-    std::string fitted;
-    if (baselines && !resume) fitted = baselines->get(trial.fold, train_data);
-    phases.lap("baselines_s");
-    an::ModelFile model =
-        resume ? an::resume_model(*resume, hashes, job.exclude, trial.given, job.options.epochs, 1)
-               : an::new_model(job, train_data, trial.fold.train_missions, hashes,
-                               baselines ? &fitted : nullptr);
-    if (!resume) an::record_given_options(model, trial.given);
-    if (!resume && !trial.init_trial.empty()) {
-      if (!init)
-        throw Error("trial " + trial.key.substr(0, 12) + ": the model to start from is missing");
-      an::warm_start(model, *init);  // as `train --warm-start` does
-    }
-    if (recipe.selected()) model.info["recipe"] = an::recipe_choice_json(recipe);
-    phases.lap("model_s");
-    an::TrainCallbacks train_callbacks;
-    if (callbacks.on_epoch) {
-      train_callbacks.on_epoch = [&](const an::EpochReport& r, const an::TrainerState& state) {
-        return callbacks.on_epoch(r, [&] {
-          an::ModelFile ck = model;
-          ck.parameters = state.parameters;
-          ck.state = state;
-          return ck;
-        });
+    if (!trial.init_trial.empty() && !resume && !init)
+      throw Error("trial " + trial.key.substr(0, 12) + ": the model to start from is missing");
+    an::TrainRequest request;
+    request.given = trial.given;
+    request.exclude = trial.fold.train_exclude;
+    request.missions = trial.fold.train_missions;
+    request.load = [&](const an::DatasetSettings&, std::vector<std::string>& hashes) {
+      for (const auto& m : trial.fold.train_missions) hashes.push_back(dataset_hashes.at(m));
+      return gather(data, trial.fold.train_missions);
+    };
+    request.resume = resume;
+    if (!trial.init_trial.empty()) request.warm_start = init;  // as `train --warm-start` does
+    if (baselines) {
+      request.baselines = [&](const an::SequenceSet& train_data) {
+        return baselines->get(trial.fold, train_data);
       };
     }
-    const an::TrainSummary summary = an::fit_model(model, train_data, train_callbacks);
-    phases.lap("fit_s");  // the linear start, the epochs (train_seconds) and their callbacks
+    const an::ModelFile* training = nullptr;  // the model in its fit (on_start)
+    request.on_start = [&](const an::ModelFile& model, const an::SequenceSet&,
+                           const an::TrainOptionValues&) { training = &model; };
+    if (callbacks.on_epoch) {
+      request.callbacks.on_epoch = [&](const an::EpochReport& r, const an::TrainerState& state) {
+        // During the choice there is no model to checkpoint yet.
+        return callbacks.on_epoch(
+            r, [&] { return training ? an::checkpoint_of(*training, state) : an::ModelFile{}; });
+      };
+    }
+    request.on_phase = [&](const char* name) {
+      static const std::map<std::string, const char*> kKeys = {{"data", "data_s"},
+                                                               {"choice", "recipe_s"},
+                                                               {"baselines", "baselines_s"},
+                                                               {"model", "model_s"},
+                                                               {"fit", "fit_s"}};
+      phases.lap(kKeys.at(name));
+    };
+    an::TrainResult trained = an::train(request);
+    if (trained.interrupted_choosing) {
+      out.interrupted = true;
+      return out;
+    }
+    const an::ModelFile& model = trained.model;
+    const an::TrainSummary& summary = trained.summary;
     if (summary.status == an::TrainStatus::Interrupted) {
       out.interrupted = true;
       return out;

@@ -397,8 +397,8 @@ TEST_CASE("the input-disturbance predictor finds a constant input disturbance an
   }
   IntegratorSimulator simulator(u);
   Eigen::MatrixXd offsets;
-  const Eigen::MatrixXd rep = aa::anchor_with_input_disturbance(measured, model, 6, 4, simulator,
-                                                                0, {false}, &offsets);
+  const Eigen::MatrixXd rep =
+      aa::anchor_with_input_disturbance(measured, model, 6, 4, simulator, 0, {false}, &offsets);
   const Eigen::MatrixXd anchored = aa::anchor(measured, model, 6);
   // The first window has no past: the anchored free run, c = 0.
   CHECK((rep.topRows(6) - anchored.topRows(6)).cwiseAbs().maxCoeff() == 0.0);
@@ -421,8 +421,8 @@ TEST_CASE("the input-disturbance predictor finds a constant input disturbance an
   CHECK_FALSE(o.disturbance());
   CHECK_THROWS_WITH(aa::apply_protocol({measured}, {model}, o),
                     Catch::Contains("re-simulates the model"));
-  const aa::ProtocolOutput out = aa::apply_protocol({measured}, {model}, o, true, &simulator,
-                                                    {false});
+  const aa::ProtocolOutput out =
+      aa::apply_protocol({measured}, {model}, o, true, &simulator, {false});
   REQUIRE(out.input_disturbance.size() == 1);
   CHECK(out.disturbance.empty());
   CHECK((out.reported[0] - rep).cwiseAbs().maxCoeff() == 0.0);

@@ -596,9 +596,10 @@ TEST_CASE("eval --predictor disturbance says so, writes the estimate, and needs 
   CHECK(inf.err.find("give a finite --horizon") != std::string::npos);
 }
 
-TEST_CASE("eval --predictor input-disturbance says so, writes the estimate per input, and needs "
-          "simulation mode",
-          "[cli][model]") {
+TEST_CASE(
+    "eval --predictor input-disturbance says so, writes the estimate per input, and needs "
+    "simulation mode",
+    "[cli][model]") {
   auto& f = fixture();
   auto model = (f.dir / "input_dist.model").string();
   REQUIRE(f.train(model, "2").exit_code == 0);
@@ -622,9 +623,9 @@ TEST_CASE("eval --predictor input-disturbance says so, writes the estimate per i
   REQUIRE(anchored.exit_code == 0);
   CHECK(nlohmann::json::parse(anchored.out)["outputs"]["depth"]["rmse"] !=
         j["outputs"]["depth"]["rmse"]);
-  auto online = run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach",
-                             "--horizon", "2", "--predictor", "input-disturbance", "--mode",
-                             "prediction"});
+  auto online =
+      run_anemone({"--db", f.db, "eval", "--model", model, "--mission", "approach", "--horizon",
+                   "2", "--predictor", "input-disturbance", "--mode", "prediction"});
   CHECK(online.exit_code == 1);
   CHECK(online.err.find("needs --mode simulation") != std::string::npos);
 }

@@ -6,9 +6,11 @@
 #include <catch2/catch.hpp>
 
 #include "anemone/analysis/pipeline.hpp"
+#include "anemone/analysis/train.hpp"
 #include "anemone/analysis/workload.hpp"
 #include "anemone/schema/error.hpp"
 #include "anemone/sweeps/retrain.hpp"
+#include "anemone/sweeps/trial.hpp"
 
 namespace an = anemone::analysis;
 namespace sw = anemone::sweeps;
@@ -135,4 +137,68 @@ TEST_CASE("warm start refuses a model of another architecture, naming both", "[s
     CHECK(m.find(an::layers_text(a.spec)) != std::string::npos);
     CHECK(m.find(an::layers_text(b.spec)) != std::string::npos);
   }
+}
+
+TEST_CASE(
+    "a retrain trial of a deep-recipe parent trains, and its train_command gives the same "
+    "model",
+    "[sweeps][retrain]") {
+  // The parent: --recipe deep, as a sweep trial of a configuration that names it.
+  const an::TrainOptionValues data_options = {
+      {"inputs", "u1,u2,u3"}, {"outputs", "y1,y2"},   {"rate", "10"},   {"epochs", "4"},
+      {"window", "100"},      {"train-warmup", "10"}, {"patience", "0"}};
+  const std::map<std::string, an::SequenceSet> data = {{"old", mission("old", 7)},
+                                                       {"new", mission("new", 11)}};
+  const std::map<std::string, std::string> hashes = {{"old", "h-old"}, {"new", "h-new"}};
+  auto load = [&](const std::string& m) {
+    return [&data, &hashes, m](const an::DatasetSettings&, std::vector<std::string>& h) {
+      h = {hashes.at(m)};
+      return data.at(m);
+    };
+  };
+  an::TrainRequest parent_request;
+  parent_request.given = data_options;
+  parent_request.given["recipe"] = "deep";
+  parent_request.missions = {"old"};
+  parent_request.load = load("old");
+  const an::ModelFile parent = an::train(parent_request).model;
+  const an::ModelFile linear_default = [&] {
+    an::TrainRequest r;
+    r.given = data_options;
+    r.given["recipe"] = "linear";
+    r.load = load("old");
+    return an::train(r).model;
+  }();
+  REQUIRE(an::layers_text(parent.spec) != an::layers_text(linear_default.spec));
+
+  // The retrain trial names no architecture: it trains the parent's (its recipe's) network, as
+  // `train --warm-start PARENT` with the trial's options does.
+  const sw::SweepSpec spec = sw::parse_sweep_spec(
+      "name = \"r\"\n[data]\nmissions = [\"new\"]\ninputs = [\"u1\",\"u2\",\"u3\"]\n"
+      "outputs = [\"y1\",\"y2\"]\nrate = 10\n[eval]\nhorizons = [\"inf\"]\n",
+      "r.toml", ".");
+  sw::TrialSpec trial;
+  trial.key = "retrain-trial-key";
+  trial.given = data_options;
+  trial.given["seed"] = "1";
+  trial.fold.train_missions = {"new"};
+  trial.fold.test_missions = {"new"};
+  trial.init_trial = "parent-trial-key";
+  const sw::TrialOutcome out =
+      sw::run_trial(trial, spec, data, hashes, {}, nullptr, nullptr, &parent);
+  INFO(out.reason);
+  REQUIRE(out.done);
+  const an::ModelFile retrained = an::model_file_from_bytes(out.model, "retrained");
+  CHECK(an::layers_text(retrained.spec) == an::layers_text(parent.spec));
+  CHECK(retrained.parameters != parent.parameters);  // it trained
+
+  an::TrainRequest command;  // train --mission new --warm-start PARENT, the trial's options
+  command.given = trial.given;
+  command.missions = {"new"};
+  command.load = load("new");
+  command.warm_start = &parent;
+  const an::ModelFile by_command = an::train(command).model;
+  CHECK(by_command.parameters == retrained.parameters);
+  CHECK(by_command.info["given_options"] == retrained.info["given_options"]);
+  CHECK(retrained.info["given_options"]["recipe"] == "deep");
 }

@@ -85,9 +85,7 @@ struct ProtocolOptions {
   // Whether windows are predicted with the output-rate disturbance (a finite horizon and that
   // predictor), with the input disturbance, or with either (from the measured past).
   bool disturbance() const { return predictor == Predictor::Disturbance && !infinite(); }
-  bool input_disturbance() const {
-    return predictor == Predictor::InputDisturbance && !infinite();
-  }
+  bool input_disturbance() const { return predictor == Predictor::InputDisturbance && !infinite(); }
   bool from_past() const { return disturbance() || input_disturbance(); }
 };
 
@@ -135,13 +133,10 @@ Eigen::MatrixXd anchor_with_disturbance(const Eigen::MatrixXd& measured,
 // above; `model` is the free run, which the first window and windows with too short a past
 // keep), and in `offsets` (when given) each sample's window's estimated input disturbance c,
 // samples x inputs in physical units.
-Eigen::MatrixXd anchor_with_input_disturbance(const Eigen::MatrixXd& measured,
-                                              const Eigen::MatrixXd& model,
-                                              std::int64_t horizon_samples,
-                                              std::int64_t past_samples,
-                                              WindowSimulator& simulator, std::size_t segment,
-                                              const std::vector<bool>& is_angle,
-                                              Eigen::MatrixXd* offsets = nullptr);
+Eigen::MatrixXd anchor_with_input_disturbance(
+    const Eigen::MatrixXd& measured, const Eigen::MatrixXd& model, std::int64_t horizon_samples,
+    std::int64_t past_samples, WindowSimulator& simulator, std::size_t segment,
+    const std::vector<bool>& is_angle, Eigen::MatrixXd* offsets = nullptr);
 
 // true for samples that count in metrics: every sample from index warmup_samples on.
 SampleMask evaluated_mask(std::int64_t samples, std::int64_t warmup_samples);
