@@ -23,9 +23,8 @@ ModelReportInput model_report_input(const std::vector<analysis::ModelFile>& mode
   for (const auto& c : data.input_channels) input.inputs.push_back({c.name, c.unit});
   for (const auto& c : data.output_channels) input.outputs.push_back({c.name, c.unit, c.is_angle});
   for (double horizon : horizons_s) {
-    input.evaluations.push_back(analysis::evaluate_output(models.front(), data, output, horizon,
-                                                          warmup_s, true, predictor, past_s,
-                                                          &models));
+    input.evaluations.push_back(analysis::evaluate_output(
+        models.front(), data, output, horizon, warmup_s, true, predictor, past_s, &models));
   }
   for (std::size_t s = 0; s < data.segments(); ++s) {
     SegmentTrace trace;

@@ -331,8 +331,7 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
       if (!v || !(*v >= 0) || !std::isfinite(*v))
         r.fail(w, "[eval] past", "expected a number of seconds >= 0");
       if (spec.predictor == an::Predictor::Anchor)
-        r.fail(w, "[eval] past",
-               "applies to predictor = \"disturbance\" or \"input-disturbance\"");
+        r.fail(w, "[eval] past", "applies to predictor = \"disturbance\" or \"input-disturbance\"");
       spec.past_s = *v;
     }
     if (spec.predictor != an::Predictor::Anchor) {
