@@ -756,74 +756,14 @@ void run_predict(const Context& ctx, const PredictArgs& a) {
     logger::MissionStore store(db);
     data = an::load_sequences(store, {a.mission}, settings);
   } else {
-    // A CSV with a header naming the model's input channels (other columns are ignored) and
-    // optionally time_s; rows are taken as consecutive samples at the model's rate.
-    auto reader = logger::CsvReader::from_file(a.controls, a.controls);
-    reader.read_header();
-    std::vector<std::size_t> columns;
-    for (const auto& name : settings.inputs) {
-      auto index = reader.column_index(name);
-      if (!index) {
-        throw Error(a.controls + ": no column '" + name + "' (the model's inputs are needed; " +
-                    "the header has: " + reader.header_list() + ")");
-      }
-      columns.push_back(*index);
-    }
-    const auto time_column = reader.column_index("time_s");
-    std::vector<double> values;
-    an::Index rows = 0;
-    while (true) {
-      auto status = reader.next();
-      if (status == logger::CsvStatus::End) break;
-      if (status != logger::CsvStatus::Row) {
-        throw Error(a.controls + ": line " + std::to_string(reader.line()) + ": malformed row");
-      }
-      for (std::size_t c = 0; c < columns.size(); ++c) {
-        auto v = parse_double(reader.fields()[columns[c]]);
-        if (!v || !std::isfinite(*v)) {
-          throw Error(a.controls + ": line " + std::to_string(reader.line()) + ", column " +
-                      std::to_string(columns[c] + 1) + ": expected a finite number for " +
-                      settings.inputs[c]);
-        }
-        values.push_back(*v);
-      }
-      if (time_column) file_times.emplace_back(reader.fields()[*time_column]);
-      ++rows;
-    }
-    if (rows == 0) throw Error(a.controls + ": no rows");
-    an::Matrix u =
-        Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-            values.data(), rows, static_cast<an::Index>(columns.size()));
-    data.rate_hz = settings.rate_hz;
-    data.inputs.push_back(u);
-    data.outputs.push_back(an::Matrix::Zero(rows, static_cast<an::Index>(settings.outputs.size())));
-    data.start_s.push_back(0.0);
-    data.mission.push_back("");
+    data = an::read_controls_csv(a.controls, settings, &file_times);
   }
   // From a mission, an observer model tracks the measured outputs over eval's default warm-up;
   // a controls file has no outputs to track.
   auto predicted = an::model_output(models, data, an::EvalMode::Simulation, {},
                                     a.mission.empty() ? std::optional<double>(0.0) : std::nullopt);
   logger::write_output(a.out, [&](std::ostream& out) -> std::int64_t {
-    out << "segment,time_s";
-    for (const auto& n : settings.inputs) out << ',' << logger::csv_field(n);
-    for (const auto& n : settings.outputs) out << ',' << logger::csv_field(n + "_model");
-    out << '\n';
-    for (std::size_t s = 0; s < data.segments(); ++s) {
-      for (an::Index k = 0; k < predicted[s].rows(); ++k) {
-        out << s << ','
-            << (file_times.empty()
-                    ? format_double(logger::grid_time_s(data.start_s[s], data.rate_hz, k))
-                    : file_times[static_cast<std::size_t>(k)]);
-        for (an::Index c = 0; c < data.inputs[s].cols(); ++c) {
-          out << ',' << format_double(data.inputs[s](k, c));
-        }
-        for (an::Index c = 0; c < predicted[s].cols(); ++c) {
-          out << ',' << format_double(predicted[s](k, c));
-        }
-        out << '\n';
-      }
-    }
+    an::write_simulation_csv(out, settings, data, predicted, file_times);
     return 0;
   });
   ctx.log("predicted " + std::to_string(data.samples()) + " samples into " + a.out);
@@ -831,100 +771,14 @@ void run_predict(const Context& ctx, const PredictArgs& a) {
 
 // ---- model show / export ---------------------------------------------------------------------
 
-nlohmann::json complex_list(const std::vector<std::complex<double>>& poles) {
-  nlohmann::json list = nlohmann::json::array();
-  for (const auto& p : poles) {
-    list.push_back({{"re", p.real()}, {"im", p.imag()}, {"abs", std::abs(p)}});
-  }
-  return list;
-}
-
-nlohmann::json model_json(const an::ModelFile& model, bool with_coefficients) {
-  an::DynamicNetwork net = model.network();
-  nlohmann::json layers = nlohmann::json::array();
-  for (std::size_t l = 0; l < net.layers().size(); ++l) {
-    const auto& layer = net.layers()[l];
-    nlohmann::json neurons = nlohmann::json::array();
-    for (int j = 0; j < layer.spec.neurons; ++j) {
-      nlohmann::json n = {{"poles", complex_list(net.poles(static_cast<int>(l), j))}};
-      if (with_coefficients) {
-        auto row = [&](const an::Matrix& m) {
-          std::vector<double> v(static_cast<std::size_t>(m.cols()));
-          for (an::Index c = 0; c < m.cols(); ++c) v[static_cast<std::size_t>(c)] = m(j, c);
-          return v;
-        };
-        n["w"] = row(layer.W);
-        n["bias"] = layer.spec.bias ? nlohmann::json(layer.c(j)) : nlohmann::json();
-        n["b"] = row(layer.B);
-        n["a"] = row(layer.A);
-        n["g"] = layer.g(j);
-      }
-      neurons.push_back(n);
-    }
-    layers.push_back({{"neurons", layer.spec.neurons},
-                      {"inputs", layer.inputs},
-                      {"P", layer.spec.P},
-                      {"Q", layer.spec.Q},
-                      {"activation", an::to_string(layer.spec.activation)},
-                      {"bias", layer.spec.bias},
-                      {"single_input", layer.spec.single_input},
-                      {"bypass", static_cast<int>(l) >= net.bypass_begin()},
-                      {"neuron", neurons}});
-  }
-  nlohmann::json norm = {
-      {"input_mean", std::vector<double>(model.normalization.input_mean.data(),
-                                         model.normalization.input_mean.data() +
-                                             model.normalization.input_mean.size())},
-      {"input_std", std::vector<double>(model.normalization.input_std.data(),
-                                        model.normalization.input_std.data() +
-                                            model.normalization.input_std.size())},
-      {"output_mean", std::vector<double>(model.normalization.output_mean.data(),
-                                          model.normalization.output_mean.data() +
-                                              model.normalization.output_mean.size())},
-      {"output_std", std::vector<double>(model.normalization.output_std.data(),
-                                         model.normalization.output_std.data() +
-                                             model.normalization.output_std.size())}};
-  // --linear-outputs: the outputs that started from the linear model (null without --init linear).
-  nlohmann::json linear_outputs;
-  if (model.options.init_kind == an::InitKind::Linear) {
-    linear_outputs = nlohmann::json::array();
-    const auto& released = model.options.random_outputs;
-    for (std::size_t i = 0; i < model.dataset.outputs.size(); ++i) {
-      if (std::find(released.begin(), released.end(), static_cast<int>(i)) == released.end())
-        linear_outputs.push_back(model.dataset.outputs[i]);
-    }
-  }
-  return {{"inputs", net.inputs()},
-          {"outputs", net.outputs()},
-          {"linear_outputs", linear_outputs},
-          {"parameters", net.parameter_count()},
-          {"max_pole", net.max_pole_modulus()},
-          {"layers", layers},
-          {"layers_spec", an::layers_text(net.spec())},
-          {"normalization", norm},
-          {"dataset", model.dataset.to_json()},
-          {"missions", model.info.value("missions", nlohmann::json())},
-          {"datasets", model.info.value("datasets", nlohmann::json())},
-          {"trainer", an::to_string(model.trainer)},
-          {"horizon_s", model.info.value("horizon_s", nlohmann::json())},
-          {"exclude", model.info.value("exclude", nlohmann::json::array())},
-          {"training", model.info.value("summary", nlohmann::json())},
-          {"online", model.info.value("online", nlohmann::json())},
-          {"recipe", model.info.value("recipe", nlohmann::json())},
-          {"seed", model.options.seed},
-          {"epochs", model.options.epochs},
-          {"optimizer", an::to_string(model.options.optimizer)},
-          {"lr", model.options.lr}};
-}
-
 void show_one_model(const std::string& path, const an::ModelFile& model);
 
 void show_model(const std::string& path, bool json) {
   const std::vector<an::ModelFile> models = an::load_models(path);
   if (json) {
-    if (models.size() == 1) return print_json(model_json(models.front(), true));
+    if (models.size() == 1) return print_json(an::model_to_json(models.front(), true));
     nlohmann::json members = nlohmann::json::array();
-    for (const auto& m : models) members.push_back(model_json(m, true));
+    for (const auto& m : models) members.push_back(an::model_to_json(m, true));
     return print_json({{"ensemble", models.size()}, {"members", members}});
   }
   if (models.size() > 1) {
@@ -941,7 +795,7 @@ void show_model(const std::string& path, bool json) {
 }
 
 void show_one_model(const std::string& path, const an::ModelFile& model) {
-  nlohmann::json j = model_json(model, true);
+  nlohmann::json j = an::model_to_json(model, true);
   const auto& settings = model.dataset;
   auto list = [](const nlohmann::json& items, std::size_t shorten) {
     std::string text;
@@ -1162,7 +1016,7 @@ void register_model_commands(CLI::App& app, Context& ctx) {
   exp->add_option("--out", export_out, "Output file ('-' for standard output)")->required();
   exp->callback([] {
     an::ModelFile m = an::load_model_file(export_path);
-    const std::string text = model_json(m, true).dump(2) + "\n";
+    const std::string text = an::model_to_json(m, true).dump(2) + "\n";
     std::error_code ec;
     if (std::filesystem::equivalent(export_out, export_path, ec)) {
       // Writing over the model it reads destroyed it (found by a hostile-input probe).

@@ -72,6 +72,11 @@ struct ModelFile {
   BaselineModels baselines() const;
 };
 
+// The model as `model show --json` prints it: architecture (per layer and neuron its poles,
+// and with `with_coefficients` w, bias, b, a and g), normalization, dataset settings,
+// provenance, training summary, recipe choice and the main training options.
+nlohmann::json model_to_json(const ModelFile& model, bool with_coefficients);
+
 void save_model_file(const std::string& path, const ModelFile& model,
                      ArchiveFormat format = ArchiveFormat::Binary);
 ModelFile load_model_file(const std::string& path);

@@ -18,6 +18,7 @@
 // shared state; the store is used by the calling thread only.
 
 #include <functional>
+#include <iosfwd>
 #include <limits>
 #include <map>
 #include <memory>
@@ -338,6 +339,18 @@ EvalMode parse_eval_mode(std::string_view text);  // "simulation" | "prediction"
 std::vector<Matrix> model_output(const std::vector<ModelFile>& models, const SequenceSet& data,
                                  EvalMode mode, const OnlineOptions& online = {},
                                  std::optional<double> warmup_s = std::nullopt);
+
+// `predict --controls FILE`: a CSV whose header names the model's input channels (`settings`;
+// other columns are ignored) and optionally time_s, its rows consecutive samples at the model's
+// rate: one segment from 0 s, outputs zero. `times` (when given) receives the time_s column's
+// text, row by row (nothing without the column). Error naming the file, line and column.
+SequenceSet read_controls_csv(const std::string& path, const DatasetSettings& settings,
+                              std::vector<std::string>* times = nullptr);
+// predict's CSV: segment,time_s,<input>...,<output>_model... per sample, time_s from `times`
+// (a controls file's own, written back unchanged) or, when empty, the grid time of each sample.
+void write_simulation_csv(std::ostream& out, const DatasetSettings& settings,
+                          const SequenceSet& data, const std::vector<Matrix>& predicted,
+                          const std::vector<std::string>& times = {});
 
 // eval's default warm-up: 5 grid samples (the Cascaded Tanks literature skips 5).
 double default_warmup_s(double rate_hz);
