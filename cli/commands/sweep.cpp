@@ -20,6 +20,7 @@
 #include "anemone/schema/numbers.hpp"
 #include "anemone/sweeps/merge.hpp"
 #include "anemone/sweeps/mpi_runner.hpp"
+#include "anemone/sweeps/plan.hpp"
 #include "anemone/sweeps/results.hpp"
 #include "anemone/sweeps/retrain.hpp"
 #include "anemone/sweeps/runner.hpp"
@@ -40,84 +41,6 @@ using sw::rank_value;
 
 // ---- plan ------------------------------------------------------------------------------------
 
-// Seconds per training epoch of each configuration, from a short run of the real trainer on the
-// first fold's training data: the cheapest and the dearest configuration (by FLOPs per sample)
-// are timed for a few epochs and the others interpolated linearly in FLOPs.
-struct Calibration {
-  std::vector<double> epoch_s;  // per configuration
-  std::vector<int> parameters;  // per configuration
-  double fixed_s = 0.0;         // per trial: set-up and evaluation, measured on the cheapest one
-  // The share of its maximum epochs that one full training of the cheapest configuration ran
-  // before early stopping ended it (1 without early stopping): the expected share of every trial.
-  double epoch_share = 1.0;
-  double per_fold_s = 0.0;  // the baselines' fit, once per fold
-};
-
-Calibration calibrate(const sw::PreparedSweep& p, int epochs) {
-  const auto configs = p.spec.configurations();
-  const sw::Fold& fold = p.folds.front();
-  const an::SequenceSet data =
-      an::exclude_time(sw::gather(p.data, fold.train_missions), fold.train_exclude);
-  Calibration c;
-  std::vector<double> flops;
-  std::vector<an::TrainJob> jobs;
-  for (const auto& config : configs) {
-    an::TrainJob job = an::make_train_job(config);
-    job.options.threads = 1;
-    const an::NetworkSpec spec = an::network_spec(job);
-    flops.push_back(an::flops_per_step(spec));
-    c.parameters.push_back(static_cast<int>(an::DynamicNetwork(spec).parameter_count()));
-    jobs.push_back(job);
-  }
-  // The baselines are fitted once per fold (sweeps::BaselineCache): timed once, counted per fold.
-  const auto fit_start = std::chrono::steady_clock::now();
-  const std::string baselines = an::baselines_to_json(an::fit_baselines(data.inputs, data.outputs));
-  c.per_fold_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - fit_start).count();
-  // Seconds per epoch from the trainer's own epoch times (set-up excluded, counted below).
-  auto time_epoch = [&](std::size_t i) {
-    an::TrainJob job = jobs[i];
-    job.options.epochs = epochs;
-    job.options.patience = 0;
-    an::ModelFile model = an::new_model(job, data, fold.train_missions, {}, &baselines);
-    const an::TrainSummary s = an::fit_model(model, data);
-    return s.seconds / std::max(1, s.epochs_run);
-  };
-  const std::size_t lo = std::min_element(flops.begin(), flops.end()) - flops.begin();
-  const std::size_t hi = std::max_element(flops.begin(), flops.end()) - flops.begin();
-  double t_lo = 0;
-  {
-    an::ModelFile model = an::new_model(jobs[lo], data, fold.train_missions, {}, &baselines);
-    const an::TrainSummary s = an::fit_model(model, data);
-    c.epoch_share =
-        std::clamp(static_cast<double>(s.epochs_run) / jobs[lo].options.epochs, 0.0, 1.0);
-    t_lo = s.seconds / std::max(1, s.epochs_run);
-  }
-  const double t_hi = hi == lo ? t_lo : time_epoch(hi);
-  for (std::size_t i = 0; i < configs.size(); ++i) {
-    const double f = flops[hi] > flops[lo] ? (flops[i] - flops[lo]) / (flops[hi] - flops[lo]) : 0;
-    c.epoch_s.push_back(t_lo + f * (t_hi - t_lo));
-  }
-  // The fixed cost of a trial: its model set-up (normalization; the baselines come from the
-  // fold's cache) and one free run of the test data, evaluated at every horizon.
-  {
-    const auto start = std::chrono::steady_clock::now();
-    an::ModelFile model = an::new_model(jobs[lo], data, fold.train_missions, {}, &baselines);
-    an::DynamicNetwork net(model.spec);
-    an::Random random(1);
-    net.initialize(random, model.options.init);
-    model.parameters = net.parameters();
-    const an::SequenceSet test =
-        an::exclude_time(sw::gather(p.data, fold.test_missions), fold.test_exclude);
-    const auto out = an::model_output({model}, test, an::EvalMode::Simulation, {}, p.spec.warmup_s);
-    for (const auto& h : p.spec.horizons) {
-      an::evaluate_output(model, test, out, an::parse_horizon(h), p.spec.warmup_s);
-    }
-    c.fixed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  }
-  return c;
-}
-
 struct PlanArgs {
   std::string spec;
   int workers = 1;
@@ -133,29 +56,20 @@ void run_plan(const Context& ctx, const PlanArgs& a) {
   ctx.log("calibrating: one full training of the cheapest configuration, " +
           std::to_string(a.calibration_epochs) +
           " epochs of the cheapest and the dearest configuration");
-  const Calibration c = calibrate(p, a.calibration_epochs);
+  const sw::SweepEstimate e = sw::estimate_sweep(p, a.calibration_epochs);
   const auto configs = spec.configurations();
-  // Every trial runs its configuration's maximum epochs unless early stopping ends it sooner:
-  // the estimate is an upper bound, and states so.
-  double total = 0, expected = 0;
   nlohmann::json config_list = nlohmann::json::array();
-  for (std::size_t i = 0; i < configs.size(); ++i) {
-    const an::TrainJob job = an::make_train_job(configs[i]);
-    const double per_trial = c.epoch_s[i] * job.options.epochs + c.fixed_s;
-    const double trials = static_cast<double>(p.folds.size() * spec.seeds.size());
-    total += per_trial * trials;
-    expected += (c.epoch_s[i] * job.options.epochs * c.epoch_share + c.fixed_s) * trials;
-    config_list.push_back({{"configuration", an::resolve_train_options(configs[i])},
-                           {"label", configuration_label(nlohmann::json(configs[i]), spec.grid)},
-                           {"parameters", c.parameters[i]},
-                           {"epochs", job.options.epochs},
-                           {"epoch_s", c.epoch_s[i]},
-                           {"trial_s", per_trial}});
+  for (const auto& c : e.configurations) {
+    config_list.push_back({{"configuration", c.configuration},
+                           {"label", c.label},
+                           {"parameters", c.parameters},
+                           {"epochs", c.epochs},
+                           {"epoch_s", c.epoch_s},
+                           {"trial_s", c.trial_s}});
   }
-  total += c.per_fold_s * static_cast<double>(p.folds.size());
-  expected += c.per_fold_s * static_cast<double>(p.folds.size());
-  const double wall = total / a.workers;
-  const double expected_wall = expected / a.workers;
+  const double wall = e.upper_bound_s(a.workers);
+  const double expected_wall = e.expected_s(a.workers);
+  const double expected = e.expected_cpu_s;
   if (a.json) {
     print_json({{"sweep_id", p.record.id},
                 {"name", spec.name},
@@ -167,7 +81,7 @@ void run_plan(const Context& ctx, const PlanArgs& a) {
                 {"estimated_s", expected_wall},
                 {"estimated_cpu_s", expected},
                 {"upper_bound_s", wall},
-                {"epoch_share", c.epoch_share},
+                {"epoch_share", e.epoch_share},
                 {"configuration_list", config_list}});
     return;
   }
@@ -182,7 +96,7 @@ void run_plan(const Context& ctx, const PlanArgs& a) {
                 duration_text(cfg["trial_s"].get<double>()).c_str());
   }
   std::cout << "estimated time with " << a.workers << " worker(s): " << duration_text(expected_wall)
-            << " (a calibration trial stopped early after " << format_fixed(100 * c.epoch_share, 0)
+            << " (a calibration trial stopped early after " << format_fixed(100 * e.epoch_share, 0)
             << " % of its epochs); at most " << duration_text(wall)
             << " if every trial runs all its epochs\n";
 }

@@ -821,3 +821,37 @@ TEST_CASE("[eval] predictor = \"disturbance\" scores each trial as eval --predic
   auto list = run_anemone({"--db", db.string(), "sweep", "list", "--json"});
   CHECK(nlohmann::json::parse(list.out)["sweeps"].size() == 2);
 }
+
+TEST_CASE("sweep plan estimates every configuration from a calibration and bounds the total",
+          "[cli][sweep]") {
+  anemone::test::TempDir dir;
+  const auto spec = small_copy(dir.path(), "small.toml", "20");
+  auto r = run_anemone({"--db", (dir / "a.db").string(), "sweep", "plan", spec.string(),
+                        "--workers", "2", "--calibration-epochs", "2", "--json"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto j = nlohmann::json::parse(r.out);
+  const auto& configs = j["configuration_list"];
+  REQUIRE(configs.size() == j["configurations"].get<std::size_t>());
+  REQUIRE(configs.size() >= 2);
+  double cpu = 0;
+  for (const auto& c : configs) {
+    INFO(c.dump());
+    CHECK(c["epochs"] == 20);
+    CHECK(c["parameters"].get<int>() > 0);
+    CHECK(c["epoch_s"].get<double>() > 0);
+    // A trial at all its epochs: the epochs' time plus the fixed set-up and evaluation.
+    CHECK(c["trial_s"].get<double>() >= 20 * c["epoch_s"].get<double>());
+    CHECK(!c["label"].get<std::string>().empty());
+    cpu += c["trial_s"].get<double>();
+  }
+  const double share = j["epoch_share"].get<double>();
+  CHECK(share > 0);
+  CHECK(share <= 1);
+  CHECK(j["estimated_s"].get<double>() <= j["upper_bound_s"].get<double>());
+  // The bound covers every trial of every configuration on 2 workers.
+  const double trials_per_config =
+      static_cast<double>(j["trials"].get<int>()) / static_cast<double>(configs.size());
+  CHECK(j["upper_bound_s"].get<double>() >= cpu * trials_per_config / 2 * 0.999);
+  CHECK(j["estimated_cpu_s"].get<double>() == Approx(2 * j["estimated_s"].get<double>()));
+}
