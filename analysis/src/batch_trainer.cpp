@@ -331,6 +331,179 @@ EpochCallback relabel(const EpochCallback& on_epoch, std::function<void(EpochRep
 }
 }  // namespace
 
+namespace {
+
+// The budget in epochs: at least min_steps optimizer steps (at most max_steps), a patience of at
+// least patience_steps steps.
+struct Budget {
+  Index batch = 0;  // windows per Adam step
+  int epochs = 0;
+  int patience = 0;  // 0: none
+};
+
+Budget epoch_budget(const TrainOptions& options, Index windows) {
+  Budget b;
+  b.batch = options.batch_windows == 0 ? windows : std::min(options.batch_windows, windows);
+  const Index steps_per_epoch =
+      options.optimizer == OptimizerKind::Adam ? (windows + b.batch - 1) / b.batch : 1;
+  auto epochs_for = [&](Index epochs, Index steps) {
+    const Index needed = (steps + steps_per_epoch - 1) / steps_per_epoch;
+    return static_cast<int>(std::min<Index>(std::max(epochs, needed), 1'000'000'000));
+  };
+  b.epochs = epochs_for(options.epochs, options.min_steps);
+  if (options.max_steps > 0) {
+    const Index cap = (options.max_steps + steps_per_epoch - 1) / steps_per_epoch;
+    b.epochs = static_cast<int>(std::max<Index>(1, std::min<Index>(b.epochs, cap)));
+  }
+  b.patience = options.patience == 0 ? 0 : epochs_for(options.patience, options.patience_steps);
+  return b;
+}
+
+// Random starts (restarts > 1), trained to the end before the configured start, each on a copy
+// of the network: random draws whose bypass, if any, is silent (and held there), so that the
+// linear start competes with networks that owe it nothing. Their best parameters enter the
+// configured start's state as its best so far (epoch 0), which its own epochs must beat. They
+// are not checkpointed: a run stopped among them starts again (the same starts, seeded). Returns
+// the interrupted start's number, or 0.
+int run_random_starts(const DynamicNetwork& network, const std::vector<Sequence>& data,
+                      const TrainOptions& options, const EpochCallback& on_epoch,
+                      TrainerState& starts) {
+  for (int k = 1; k < options.restarts; ++k) {
+    DynamicNetwork candidate(network.spec());
+    TrainOptions o = options;
+    o.restarts = 1;
+    o.seed = restart_seed(options.seed, k);
+    o.init_kind = InitKind::Random;
+    o.initialize = false;  // drawn here; then the draw itself is epoch 0
+    Random draw(o.seed);
+    candidate.initialize(draw, options.init);
+    if (has_linear_bypass(candidate.spec())) silence_bypass(candidate);
+    TrainerState s;
+    const TrainSummary r = train_batch(candidate, data, o, s,
+                                       relabel(
+                                           on_epoch,
+                                           [&](EpochReport& report) {
+                                             report.start = k;
+                                             report.starts = options.restarts;
+                                           },
+                                           false));
+    if (r.status == TrainStatus::Interrupted) return k;
+    starts.start_losses.push_back(r.best_loss);
+    if (std::isfinite(r.best_loss) && r.best_loss < starts.best_loss) {
+      starts.best_loss = r.best_loss;
+      starts.best_parameters = candidate.parameters();
+      starts.best_start = k;
+    }
+  }
+  return 0;
+}
+
+// The state a run starts from: a fresh one (the configured start drawn or fitted, the random
+// starts' best as its best so far) or the given one resumed (its random stream restored).
+void start_state(DynamicNetwork& network, const std::vector<Sequence>& data,
+                 const TrainOptions& options, bool fresh, const TrainerState& starts,
+                 Random& random, TrainerState& state) {
+  if (fresh) {
+    if (options.init_kind == InitKind::Linear) {
+      initialize_linear(network, data, options, random);
+    } else if (options.initialize) {
+      network.initialize(random, options.init);
+    }
+    state = TrainerState{};
+    state.parameters = network.parameters();
+    state.start_losses = starts.start_losses;
+    if (starts.best_parameters.size() > 0) {
+      state.best_loss = starts.best_loss;
+      state.best_parameters = starts.best_parameters;
+      state.best_start = starts.best_start;
+    }
+  } else {
+    if (state.parameters.size() != network.parameter_count()) {
+      throw Error("training state has " + std::to_string(state.parameters.size()) +
+                  " parameters, the network " + std::to_string(network.parameter_count()));
+    }
+    random.set_state(state.random_state);
+  }
+}
+
+// The summary of a run that ends here, and the network set to its kept parameters.
+TrainSummary& finish(TrainSummary& summary, TrainStatus status, std::string message,
+                     const TrainerState& state, const DataSplit& split, const TrainOptions& options,
+                     DynamicNetwork& network) {
+  summary.status = status;
+  summary.message = std::move(message);
+  summary.epochs_run = static_cast<int>(state.epoch);
+  summary.best_epoch = static_cast<int>(state.best_epoch);
+  summary.best_start = static_cast<int>(state.best_start);
+  summary.start_losses = state.start_losses;
+  summary.best_loss = std::isfinite(state.best_loss) ? state.best_loss : summary.best_loss;
+  summary.curve = state.curve;
+  summary.seconds = state.seconds;
+  if (!state.curve.train.empty()) {
+    summary.final_train_loss = state.curve.train.back();
+    summary.final_val_loss = state.curve.val.back();
+  }
+  // Counted samples: every window's (validation part's) samples after its warm-up.
+  summary.train_samples = 0;
+  for (const TrainingWindow& w : split.windows) summary.train_samples += w.length - options.warmup;
+  summary.val_samples = 0;
+  for (const Sequence& v : split.validation)
+    summary.val_samples += v.inputs.rows() - options.warmup;
+  if (state.best_parameters.size() == network.parameter_count()) {
+    network.set_parameters(state.best_parameters);
+  } else {
+    network.set_parameters(state.parameters);
+  }
+  return summary;
+}
+
+// One Adam epoch over the training windows in a shuffled order, `batch` windows per step; the
+// linear start's bypass (parameters from `frozen_from` on) held. Returns the epoch's mean
+// training loss, or NaN when a loss or gradient was not finite.
+struct AdamEpoch {
+  DynamicNetwork& network;
+  Evaluator& evaluator;
+  const DataSplit& split;
+  const std::vector<Index>& all;
+  const TrainOptions& options;
+  Index batch;
+  Index frozen_from;
+
+  double run(Random& random, Adam& adam, Vector& x, Vector& gradient) const {
+    std::vector<Index> order = all;
+    random.shuffle(order);
+    double weighted = 0.0;
+    Index total = 0;
+    for (std::size_t b0 = 0; b0 < order.size(); b0 += static_cast<std::size_t>(batch)) {
+      const std::vector<Index> items(
+          order.begin() + static_cast<std::ptrdiff_t>(b0),
+          order.begin() + static_cast<std::ptrdiff_t>(std::min(order.size(), b0 + batch)));
+      Index counted = 0;
+      const double mse = evaluator.windows(split, items, options.loss(), &gradient, &counted);
+      if (counted == 0) continue;
+      if (!std::isfinite(mse) || !gradient.allFinite())
+        return std::numeric_limits<double>::quiet_NaN();
+      // The linear start's bypass is held: one Adam step moves every parameter by about lr,
+      // which a pole at 0.998 turns into a drift (the first step took the Tartan validation
+      // loss from 0.08 to 2.1); Adam trains the layers on what the linear model misses.
+      if (frozen_from < gradient.size()) gradient.tail(gradient.size() - frozen_from).setZero();
+      if (options.clip_norm > 0.0) {
+        const double norm = gradient.norm();
+        if (norm > options.clip_norm) gradient *= options.clip_norm / norm;
+      }
+      adam.step(x, gradient);
+      if (options.weight_decay > 0.0)
+        decay_layer_weights(network, x, 1.0 - options.lr * options.weight_decay);
+      network.set_parameters(x);
+      weighted += mse * static_cast<double>(counted);
+      total += counted;
+    }
+    return weighted / static_cast<double>(std::max<Index>(total, 1));
+  }
+};
+
+}  // namespace
+
 TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& data,
                          const TrainOptions& options, TrainerState& state,
                          const EpochCallback& on_epoch) {
@@ -356,65 +529,17 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     return summary;
   }
   const bool has_val = !split.validation.empty();
-
-  // The budget in epochs: at least min_steps optimizer steps, a patience of at least
-  // patience_steps steps.
-  const Index batch = options.batch_windows == 0 ? summary.windows
-                                                 : std::min(options.batch_windows, summary.windows);
-  const Index steps_per_epoch =
-      options.optimizer == OptimizerKind::Adam ? (summary.windows + batch - 1) / batch : 1;
-  auto epochs_for = [&](Index epochs, Index steps) {
-    const Index needed = (steps + steps_per_epoch - 1) / steps_per_epoch;
-    return static_cast<int>(std::min<Index>(std::max(epochs, needed), 1'000'000'000));
-  };
-  int epochs = epochs_for(options.epochs, options.min_steps);
-  if (options.max_steps > 0) {
-    const Index cap = (options.max_steps + steps_per_epoch - 1) / steps_per_epoch;
-    epochs = static_cast<int>(std::max<Index>(1, std::min<Index>(epochs, cap)));
-  }
-  const int patience =
-      options.patience == 0 ? 0 : epochs_for(options.patience, options.patience_steps);
+  const Budget budget = epoch_budget(options, summary.windows);
 
   const bool fresh = !state.started();
-  // Random starts (restarts > 1), trained to the end before the configured start, each on a
-  // copy of the network: random draws whose bypass, if any, is silent (and held there), so that
-  // the linear start competes with networks that owe it nothing. Their best parameters enter the
-  // configured start's state as its best so far (epoch 0), which its own epochs must beat. They
-  // are not checkpointed: a run stopped among them starts again (the same starts, seeded).
   TrainerState starts;
   if (fresh && options.restarts > 1 && options.initialize) {
-    for (int k = 1; k < options.restarts; ++k) {
-      DynamicNetwork candidate(network.spec());
-      TrainOptions o = options;
-      o.restarts = 1;
-      o.seed = restart_seed(options.seed, k);
-      o.init_kind = InitKind::Random;
-      o.initialize = false;  // drawn here; then the draw itself is epoch 0
-      Random draw(o.seed);
-      candidate.initialize(draw, options.init);
-      if (has_linear_bypass(candidate.spec())) silence_bypass(candidate);
-      TrainerState s;
-      const TrainSummary r = train_batch(candidate, data, o, s,
-                                         relabel(
-                                             on_epoch,
-                                             [&](EpochReport& report) {
-                                               report.start = k;
-                                               report.starts = options.restarts;
-                                             },
-                                             false));
-      if (r.status == TrainStatus::Interrupted) {
-        summary.status = TrainStatus::Interrupted;
-        summary.message = "stopped in random start " + std::to_string(k) + " of " +
-                          std::to_string(options.restarts - 1) + " (not resumable: starts again)";
-        state = TrainerState{};
-        return summary;
-      }
-      starts.start_losses.push_back(r.best_loss);
-      if (std::isfinite(r.best_loss) && r.best_loss < starts.best_loss) {
-        starts.best_loss = r.best_loss;
-        starts.best_parameters = candidate.parameters();
-        starts.best_start = k;
-      }
+    if (const int k = run_random_starts(network, data, options, on_epoch, starts); k > 0) {
+      summary.status = TrainStatus::Interrupted;
+      summary.message = "stopped in random start " + std::to_string(k) + " of " +
+                        std::to_string(options.restarts - 1) + " (not resumable: starts again)";
+      state = TrainerState{};
+      return summary;
     }
   }
 
@@ -422,27 +547,7 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   // A start that is not a random draw (the linear start, or parameters given) is epoch 0: the
   // result is never worse than it on the validation parts.
   const bool score_start = fresh && (options.init_kind == InitKind::Linear || !options.initialize);
-  if (fresh) {
-    if (options.init_kind == InitKind::Linear) {
-      initialize_linear(network, data, options, random);
-    } else if (options.initialize) {
-      network.initialize(random, options.init);
-    }
-    state = TrainerState{};
-    state.parameters = network.parameters();
-    state.start_losses = starts.start_losses;
-    if (starts.best_parameters.size() > 0) {
-      state.best_loss = starts.best_loss;
-      state.best_parameters = starts.best_parameters;
-      state.best_start = starts.best_start;
-    }
-  } else {
-    if (state.parameters.size() != network.parameter_count()) {
-      throw Error("training state has " + std::to_string(state.parameters.size()) +
-                  " parameters, the network " + std::to_string(network.parameter_count()));
-    }
-    random.set_state(state.random_state);
-  }
+  start_state(network, data, options, fresh, starts, random, state);
   Vector x = state.parameters;
   network.set_parameters(x);
 
@@ -463,36 +568,9 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
       state.best_start = 0;
     }
   }
-
-  auto finish = [&](TrainStatus status, std::string message) {
-    summary.status = status;
-    summary.message = std::move(message);
-    summary.epochs_run = static_cast<int>(state.epoch);
-    summary.best_epoch = static_cast<int>(state.best_epoch);
-    summary.best_start = static_cast<int>(state.best_start);
-    summary.start_losses = state.start_losses;
-    summary.best_loss = std::isfinite(state.best_loss) ? state.best_loss : summary.best_loss;
-    summary.curve = state.curve;
-    summary.seconds = state.seconds;
-    if (!state.curve.train.empty()) {
-      summary.final_train_loss = state.curve.train.back();
-      summary.final_val_loss = state.curve.val.back();
-    }
-    // Counted samples: every window's (validation part's) samples after its warm-up.
-    summary.train_samples = 0;
-    for (const TrainingWindow& w : split.windows)
-      summary.train_samples += w.length - options.warmup;
-    summary.val_samples = 0;
-    for (const Sequence& v : split.validation)
-      summary.val_samples += v.inputs.rows() - options.warmup;
-    if (state.best_parameters.size() == network.parameter_count()) {
-      network.set_parameters(state.best_parameters);
-    } else {
-      network.set_parameters(state.parameters);
-    }
-    return summary;
+  auto end = [&](TrainStatus status, std::string message) -> TrainSummary& {
+    return finish(summary, status, std::move(message), state, split, options, network);
   };
-
   // Where the kept parameters come from, for the summary's message.
   auto best_text = [&]() {
     if (state.best_start > 0) {
@@ -508,42 +586,12 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
   const Index frozen_from = has_linear_bypass(network.spec())
                                 ? network.offsets(network.bypass_begin()).W
                                 : network.parameter_count();
-  while (state.epoch < epochs) {
+  const AdamEpoch adam_epoch{network, evaluator, split, all, options, budget.batch, frozen_from};
+  while (state.epoch < budget.epochs) {
     const auto t0 = Clock::now();
     double train_loss = 0.0;
-    bool finite = true;
     if (options.optimizer == OptimizerKind::Adam) {
-      std::vector<Index> order = all;
-      random.shuffle(order);
-      double weighted = 0.0;
-      Index total = 0;
-      for (std::size_t b0 = 0; b0 < order.size(); b0 += static_cast<std::size_t>(batch)) {
-        const std::vector<Index> items(
-            order.begin() + static_cast<std::ptrdiff_t>(b0),
-            order.begin() + static_cast<std::ptrdiff_t>(std::min(order.size(), b0 + batch)));
-        Index counted = 0;
-        const double mse = evaluator.windows(split, items, options.loss(), &gradient, &counted);
-        if (counted == 0) continue;
-        if (!std::isfinite(mse) || !gradient.allFinite()) {
-          finite = false;
-          break;
-        }
-        // The linear start's bypass is held: one Adam step moves every parameter by about lr,
-        // which a pole at 0.998 turns into a drift (the first step took the Tartan validation
-        // loss from 0.08 to 2.1); Adam trains the layers on what the linear model misses.
-        if (frozen_from < gradient.size()) gradient.tail(gradient.size() - frozen_from).setZero();
-        if (options.clip_norm > 0.0) {
-          const double norm = gradient.norm();
-          if (norm > options.clip_norm) gradient *= options.clip_norm / norm;
-        }
-        adam.step(x, gradient);
-        if (options.weight_decay > 0.0)
-          decay_layer_weights(network, x, 1.0 - options.lr * options.weight_decay);
-        network.set_parameters(x);
-        weighted += mse * static_cast<double>(counted);
-        total += counted;
-      }
-      train_loss = weighted / static_cast<double>(std::max<Index>(total, 1));
+      train_loss = adam_epoch.run(random, adam, x, gradient);
     } else {
       const auto outcome = lbfgs.iterate(x, [&](const Vector& p, Vector& g) {
         network.set_parameters(p);
@@ -551,20 +599,21 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
       });
       network.set_parameters(x);
       if (outcome == LbfgsOutcome::NonFinite) {
-        finite = false;
+        train_loss = std::numeric_limits<double>::quiet_NaN();
       } else if (outcome == LbfgsOutcome::LineSearchFailed) {
         state.lbfgs = lbfgs.state();
-        return finish(TrainStatus::LineSearchFailed,
-                      "L-BFGS line search found no decrease after epoch " +
-                          std::to_string(state.epoch) + " (converged to numerical precision)");
+        return end(TrainStatus::LineSearchFailed,
+                   "L-BFGS line search found no decrease after epoch " +
+                       std::to_string(state.epoch) + " (converged to numerical precision)");
+      } else {
+        train_loss = lbfgs.state().value;
       }
-      train_loss = lbfgs.state().value;
     }
-    if (!finite || !std::isfinite(train_loss)) {
-      return finish(TrainStatus::NonFinite,
-                    "training loss became non-finite in epoch " + std::to_string(state.epoch + 1) +
-                        "; kept the parameters of epoch " + std::to_string(state.best_epoch) +
-                        " (try a smaller learning rate or gradient clipping)");
+    if (!std::isfinite(train_loss)) {
+      return end(TrainStatus::NonFinite,
+                 "training loss became non-finite in epoch " + std::to_string(state.epoch + 1) +
+                     "; kept the parameters of epoch " + std::to_string(state.best_epoch) +
+                     " (try a smaller learning rate or gradient clipping)");
     }
     const double val_loss = has_val ? evaluator.sequences(split.validation, options.loss(), nullptr)
                                     : std::numeric_limits<double>::quiet_NaN();
@@ -573,7 +622,7 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     ++state.epoch;
     EpochReport report;
     report.epoch = static_cast<int>(state.epoch);
-    report.epochs = epochs;
+    report.epochs = budget.epochs;
     report.starts = options.restarts;
     report.train_loss = train_loss;
     report.val_loss = val_loss;
@@ -594,16 +643,17 @@ TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& d
     state.seconds += report.seconds;
 
     if (on_epoch && !on_epoch(report, state)) {
-      return finish(TrainStatus::Interrupted, "stopped after epoch " + std::to_string(state.epoch));
+      return end(TrainStatus::Interrupted, "stopped after epoch " + std::to_string(state.epoch));
     }
-    if (patience > 0 && state.epoch - state.best_epoch >= patience) {
-      return finish(TrainStatus::EarlyStopped,
-                    "no improvement of the " + std::string(has_val ? "validation" : "training") +
-                        " loss for " + std::to_string(patience) + " epochs; best " + best_text());
+    if (budget.patience > 0 && state.epoch - state.best_epoch >= budget.patience) {
+      return end(TrainStatus::EarlyStopped, "no improvement of the " +
+                                                std::string(has_val ? "validation" : "training") +
+                                                " loss for " + std::to_string(budget.patience) +
+                                                " epochs; best " + best_text());
     }
   }
-  return finish(TrainStatus::Completed,
-                "ran " + std::to_string(state.epoch) + " epochs; best " + best_text());
+  return end(TrainStatus::Completed,
+             "ran " + std::to_string(state.epoch) + " epochs; best " + best_text());
 }
 
 }  // namespace anemone::analysis
