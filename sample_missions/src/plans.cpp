@@ -33,7 +33,7 @@ void sort(Schedule& s) {
 }
 
 Plan transit_plan(std::uint64_t seed) {
-  Random rng = Random::derived(seed, RandomStream::Plan);
+  Random rng = derived_random(seed, RandomStream::Plan);
   Plan p;
   p.kind = PlanKind::Transit;
   p.seed = seed;
@@ -81,7 +81,7 @@ Plan transit_plan(std::uint64_t seed) {
 }
 
 Plan approach_plan(std::uint64_t seed) {
-  Random rng = Random::derived(seed, RandomStream::Plan);
+  Random rng = derived_random(seed, RandomStream::Plan);
   Plan p;
   p.kind = PlanKind::Approach;
   p.seed = seed;
@@ -243,7 +243,7 @@ Plan make_plan(PlanKind kind, std::uint64_t seed) {
 }
 
 SysidPlan make_sysid_plan(std::uint64_t seed, const RovParameters& vehicle) {
-  Random rng = Random::derived(seed, RandomStream::Plan);
+  Random rng = derived_random(seed, RandomStream::Plan);
   SysidPlan p;
   p.seed = seed;
   const double d0 = 11.0 + rng.uniform(-1.0, 1.0);
@@ -296,7 +296,7 @@ PlanPilot::PlanPilot(Plan plan, const RovParameters& vehicle, const ControllerGa
     : plan_(std::move(plan)),
       vehicle_(vehicle),
       gains_(gains),
-      hand_(Random::derived(plan_.seed, RandomStream::Pilot)),
+      hand_(derived_random(plan_.seed, RandomStream::Pilot)),
       depth_(vehicle_, gains_, plan_.initial.depth) {
   heading_ref_ = plan_.initial.psi;
   stick_ = value_at(plan_.surge_n, 0.0);

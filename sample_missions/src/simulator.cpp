@@ -42,7 +42,7 @@ double wrap360(double deg) {
 // One Ornstein-Uhlenbeck force per axis, exact discretization over the control period.
 struct Disturbance {
   Disturbance(const DisturbanceOptions& o, std::uint64_t seed, double dt_s)
-      : options(o), rng(Random::derived(seed, RandomStream::Disturbance)) {
+      : options(o), rng(derived_random(seed, RandomStream::Disturbance)) {
     a = o.time_constant_s > 0 ? std::exp(-dt_s / o.time_constant_s) : 0.0;
     b = std::sqrt(1.0 - a * a);
     // Start from the stationary distribution: no transient at t = 0.
@@ -156,9 +156,9 @@ SimulatedMission simulate(Pilot& pilot, const SimulationOptions& options) {
 
   // The salt is spread over all bits before mixing; Random::derived's finalizer does the rest.
   const std::uint64_t noise_seed = options.seed ^ (options.noise_salt * 0xD1B54A32D192ED03ull);
-  Random sensors = Random::derived(noise_seed, RandomStream::Sensors);
-  Random estimator = Random::derived(noise_seed, RandomStream::Estimator);
-  Random transport = Random::derived(noise_seed, RandomStream::Transport);
+  Random sensors = derived_random(noise_seed, RandomStream::Sensors);
+  Random estimator = derived_random(noise_seed, RandomStream::Estimator);
+  Random transport = derived_random(noise_seed, RandomStream::Transport);
   const double control_dt = 1.0 / options.control_hz;
   Disturbance disturbance(options.disturbance, noise_seed, control_dt);
 

@@ -43,9 +43,13 @@
 
 #include "anemone/analysis/eigen.hpp"
 
+namespace anemone {
+class Random;
+}  // namespace anemone
+
 namespace anemone::analysis {
 
-class Random;
+using anemone::Random;
 
 enum class Activation { Tanh, Identity };
 std::string_view to_string(Activation activation);

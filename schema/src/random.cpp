@@ -1,4 +1,4 @@
-#include "anemone/analysis/random.hpp"
+#include "anemone/schema/random.hpp"
 
 #include <cmath>
 #include <limits>
@@ -8,9 +8,24 @@
 
 #include "anemone/schema/error.hpp"
 
-namespace anemone::analysis {
+namespace anemone {
 
 Random::Random(std::uint64_t seed) : engine_(seed) {}
+
+namespace {
+
+std::uint64_t mix(std::uint64_t z) {
+  z += 0x9E3779B97F4A7C15ull;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+}  // namespace
+
+Random Random::derived(std::uint64_t seed, std::uint64_t stream) {
+  return Random(mix(seed ^ mix(stream * 0x9E3779B97F4A7C15ull)));
+}
 
 double Random::uniform() {
   // The top 53 bits of one 64-bit draw, scaled by 2^-53: exact, in [0, 1).
@@ -52,4 +67,4 @@ void Random::set_state(const std::string& text) {
   engine_ = engine;
 }
 
-}  // namespace anemone::analysis
+}  // namespace anemone
