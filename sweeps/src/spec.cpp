@@ -218,12 +218,24 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
       const auto* values = value->as_array();
       if (!values || values->empty()) r.fail(value, where, "expected a non-empty array of values");
       GridAxis axis{k, {}};
+      // Values compared as train reads them (canonical text: "8, 4" is "8,4", "1e-3" is
+      // "0.001"): two spellings of one value would plan the same trials twice.
+      std::vector<std::string> canonical;
       for (const auto& item : *values) {
         const std::string v = r.scalar_text(item, where);
         check_option(r, item, where, k, v);
-        if (std::find(axis.values.begin(), axis.values.end(), v) != axis.values.end())
-          r.fail(&item, where, "the value '" + v + "' is listed twice");
+        const std::string c = an::resolve_train_options({{k, v}}).at(k);
+        const auto same = std::find(canonical.begin(), canonical.end(), c);
+        if (same != canonical.end()) {
+          const std::string& first =
+              axis.values[static_cast<std::size_t>(same - canonical.begin())];
+          r.fail(&item, where,
+                 first == v ? "the value '" + v + "' is listed twice"
+                            : "the value '" + v + "' is the value '" + first +
+                                  "' listed twice (train reads both as " + c + ")");
+        }
         axis.values.push_back(v);
+        canonical.push_back(c);
       }
       spec.grid.push_back(axis);
     }

@@ -114,3 +114,19 @@ TEST_CASE("[eval] predictor and past choose eval's window predictor, and only th
   CHECK_THROWS_WITH(parse(kHead + "[eval]\nhorizons = [5, \"inf\"]\npredictor = \"disturbance\"\n"),
                     Catch::Contains("every horizon finite"));
 }
+
+TEST_CASE("two spellings of one grid value are refused as a duplicate, naming both",
+          "[sweeps][spec]") {
+  // Before, the values were compared as written: "8,4" and "8, 4" planned the same trials twice.
+  CHECK_THROWS_WITH(parse(kHead + "[grid]\nhidden = [\"8,4\", \"8, 4\"]\n"),
+                    Catch::Contains("line 6") &&
+                        Catch::Contains("the value '8, 4' is the value '8,4' listed twice") &&
+                        Catch::Contains("train reads both as 8,4"));
+  CHECK_THROWS_WITH(parse(kHead + "[grid]\nlr = [0.001, \"1e-3\"]\n"),
+                    Catch::Contains("the value '1e-3' is the value '0.001' listed twice"));
+  // The same text twice, as before.
+  CHECK_THROWS_WITH(parse(kHead + "[grid]\nhidden = [\"4\", \"4\"]\n"),
+                    Catch::Contains("the value '4' is listed twice"));
+  // Different values still make a grid.
+  CHECK(parse(kHead + "[grid]\nhidden = [\"8,4\", \"4,8\"]\n").configurations().size() == 2);
+}
