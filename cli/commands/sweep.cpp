@@ -20,6 +20,7 @@
 #include "anemone/schema/numbers.hpp"
 #include "anemone/sweeps/merge.hpp"
 #include "anemone/sweeps/mpi_runner.hpp"
+#include "anemone/sweeps/rank.hpp"
 #include "anemone/sweeps/results.hpp"
 #include "anemone/sweeps/retrain.hpp"
 #include "anemone/sweeps/runner.hpp"
@@ -413,7 +414,7 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
   double seconds_sum = 0;
   std::int64_t finished = 0;
   for (const auto& t : store.trials(sweep.id)) {
-    if (t.state == "done" || t.state == "failed") {
+    if (t.state == sw::TrialState::Done || t.state == sw::TrialState::Failed) {
       seconds_sum += t.seconds;
       ++finished;
     }
@@ -426,7 +427,7 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
     nlohmann::json j = counts_json(c);
     j["sweep_id"] = sweep.id;
     j["name"] = sweep.name;
-    j["state"] = sweep.state;
+    j["state"] = std::string(sw::to_string(sweep.state));
     j["total"] = c.total();
     j["abandoned"] = abandoned;
     j["trials_per_hour"] = per_hour;
@@ -435,9 +436,9 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
     print_json(j);
     return;
   }
-  std::cout << "sweep " << sweep.name << " (" << sweep.id << "), " << sweep.state << ": " << c.done
-            << " done, " << c.failed << " failed, " << c.running << " running, " << c.pending
-            << " pending of " << c.total() << "\n";
+  std::cout << "sweep " << sweep.name << " (" << sweep.id << "), " << sw::to_string(sweep.state)
+            << ": " << c.done << " done, " << c.failed << " failed, " << c.running << " running, "
+            << c.pending << " pending of " << c.total() << "\n";
   if (abandoned > 0) {
     std::cout << abandoned << " running trial(s) held by a process that is gone (a killed run or "
               << "MPI job): the next sweep run takes them over from their checkpoints\n";
@@ -455,145 +456,73 @@ struct ResultsArgs {
   std::string csv;
 };
 
-void run_results(const Context& ctx, const ResultsArgs& a) {
-  auto db = ctx.open_existing_db();
-  sw::TrialStore store(db);
-  const sw::SweepRecord sweep = store.get_sweep(a.id);
-  const sw::SweepSpec spec = sw::stored_spec(sweep);
-  const auto trials = store.trials(sweep.id);
-  // per_mission sweeps: each mission's best configuration on every mission (sweeps/results.hpp).
-  nlohmann::json transfer = nlohmann::json::array();
-  for (const auto& row : sw::transfer_table(db, store, sweep, spec, trials)) {
-    transfer.push_back({{"mission", row.trained_on},
-                        {"configuration", row.configuration},
-                        {"label", row.label},
-                        {"scores", row.scores}});
-  }
-
+// The trials as `sweep results --json` lists them, and per fold the baselines of its first done
+// trial.
+nlohmann::json trials_json(const std::vector<sw::TrialRecord>& trials,
+                           std::map<int, nlohmann::json>& baselines) {
   nlohmann::json list = nlohmann::json::array();
-  std::map<int, nlohmann::json> baselines;  // per fold, from its first done trial
   for (const auto& t : trials) {
     nlohmann::json j = {{"key", t.key},
-                        {"state", t.state},
+                        {"state", std::string(sw::to_string(t.state))},
                         {"configuration", t.configuration},
                         {"fold", t.fold_index},
                         {"fold_label", t.fold.value("label", "")},
                         {"seed", t.seed},
                         {"train_command", t.train_command},
                         {"kernels", t.kernels}};
-    if (t.state == "failed") j["reason"] = t.reason;
+    if (t.state == sw::TrialState::Failed) j["reason"] = t.reason;
     if (t.result.is_object()) {
       for (const char* f : {"parameters", "epochs_run", "best_epoch", "seconds"}) {
         if (t.result.contains(f)) j[f] = t.result[f];
       }
       j["metrics"] = t.result.value("metrics", nlohmann::json::object());
-      if (t.state == "done" && !baselines.contains(t.fold_index))
+      if (t.state == sw::TrialState::Done && !baselines.contains(t.fold_index))
         baselines[t.fold_index] = t.result.value("baselines", nlohmann::json::object());
     }
     list.push_back(j);
   }
-  nlohmann::json baselines_json = nlohmann::json::array();
-  for (const auto& [fold, b] : baselines)
-    baselines_json.push_back({{"fold", fold}, {"baselines", b}});
+  return list;
+}
 
-  // Configurations ranked by the mean over their done trials of rank_by (the mean over outputs).
-  // NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
-  struct Row {
-    std::string label;
-    nlohmann::json configuration;
-    int parameters = 0;
-    std::vector<double> values;
-    int done = 0, failed = 0;
-    double seconds = 0;
-  };
-  std::map<std::string, Row> rows;
-  std::vector<std::string> order;
-  for (const auto& t : trials) {
-    nlohmann::json config = t.configuration;
-    config.erase("seed");
-    const std::string k = config.dump();
-    if (!rows.contains(k)) {
-      order.push_back(k);
-      rows[k].label = configuration_label(config, spec.grid);
-      rows[k].configuration = config;
-    }
-    Row& r = rows[k];
-    if (t.state == "done") {
-      ++r.done;
-      r.parameters = t.result.value("parameters", 0);
-      r.seconds += t.result.value("seconds", 0.0);
-      r.values.push_back(rank_value(t.result["metrics"], spec.rank_by));
-    } else if (t.state == "failed") {
-      ++r.failed;
-    }
-  }
-  const bool higher_better = spec.rank_by.metric == "fit_pct";
-  auto mean = [](const std::vector<double>& v) {
-    double s = 0;
-    for (double x : v) s += x;
-    return v.empty() ? std::nan("") : s / static_cast<double>(v.size());
-  };
-  std::vector<const Row*> ranked;
-  ranked.reserve(order.size());
-  for (const auto& k : order) ranked.push_back(&rows[k]);
-  std::stable_sort(ranked.begin(), ranked.end(), [&](const Row* x, const Row* y) {
-    const double mx = mean(x->values), my = mean(y->values);
-    if (std::isnan(mx)) return false;
-    if (std::isnan(my)) return true;
-    return higher_better ? mx > my : mx < my;
-  });
-
-  if (!a.csv.empty()) {
-    logger::write_output(a.csv, [&](std::ostream& out) -> std::int64_t {
-      out << "key,state,fold,seed,configuration,parameters,epochs_run,seconds,horizon,output,rmse,"
-             "nrmse,fit_pct,max_abs\n";
-      for (const auto& t : list) {
-        const std::string head =
-            t["key"].get<std::string>() + "," + t["state"].get<std::string>() + "," +
-            std::to_string(t["fold"].get<int>()) + "," +
-            std::to_string(t["seed"].get<std::uint64_t>()) + "," +
-            logger::csv_field(configuration_label(t["configuration"], spec.grid)) + ",";
-        if (!t.contains("metrics")) {
-          out << head << ",,,,,,,,\n";
-          continue;
-        }
-        for (const auto& [h, per] : t["metrics"].items()) {
-          for (const auto& [channel, m] : per.items()) {
-            out << head << t.value("parameters", 0) << ',' << t.value("epochs_run", 0) << ','
-                << format_double(t.value("seconds", 0.0)) << ',' << h << ','
-                << logger::csv_field(channel);
-            for (const char* f : {"rmse", "nrmse", "fit_pct", "max_abs"}) {
-              out << ',' << (m[f].is_number() ? format_double(m[f].get<double>()) : "");
-            }
-            out << '\n';
+// One row per trial, output and horizon (`sweep results --csv`).
+void write_trials_csv(const std::string& path, const nlohmann::json& list,
+                      const sw::SweepSpec& spec) {
+  logger::write_output(path, [&](std::ostream& out) -> std::int64_t {
+    out << "key,state,fold,seed,configuration,parameters,epochs_run,seconds,horizon,output,rmse,"
+           "nrmse,fit_pct,max_abs\n";
+    for (const auto& t : list) {
+      const std::string head =
+          t["key"].get<std::string>() + "," + t["state"].get<std::string>() + "," +
+          std::to_string(t["fold"].get<int>()) + "," +
+          std::to_string(t["seed"].get<std::uint64_t>()) + "," +
+          logger::csv_field(configuration_label(t["configuration"], spec.grid)) + ",";
+      if (!t.contains("metrics")) {
+        out << head << ",,,,,,,,\n";
+        continue;
+      }
+      for (const auto& [h, per] : t["metrics"].items()) {
+        for (const auto& [channel, m] : per.items()) {
+          out << head << t.value("parameters", 0) << ',' << t.value("epochs_run", 0) << ','
+              << format_double(t.value("seconds", 0.0)) << ',' << h << ','
+              << logger::csv_field(channel);
+          for (const char* f : {"rmse", "nrmse", "fit_pct", "max_abs"}) {
+            out << ',' << (m[f].is_number() ? format_double(m[f].get<double>()) : "");
           }
+          out << '\n';
         }
       }
-      return static_cast<std::int64_t>(list.size());
-    });
-  }
-  if (a.json) {
-    nlohmann::json ranking = nlohmann::json::array();
-    for (const Row* r : ranked) {
-      const double m = mean(r->values);
-      ranking.push_back({{"configuration", r->configuration},
-                         {"label", r->label},
-                         {"parameters", r->parameters},
-                         {"done", r->done},
-                         {"failed", r->failed},
-                         {"mean", std::isfinite(m) ? nlohmann::json(m) : nlohmann::json()}});
     }
-    print_json({{"sweep_id", sweep.id},
-                {"name", sweep.name},
-                {"state", sweep.state},
-                {"parent", sweep.parent.empty() ? nlohmann::json() : nlohmann::json(sweep.parent)},
-                {"rank_by", {{"metric", spec.rank_by.metric}, {"horizon", spec.rank_by.horizon}}},
-                {"trials", list},
-                {"baselines", baselines_json},
-                {"ranking", ranking},
-                {"transfer", transfer}});
-    return;
-  }
+    return static_cast<std::int64_t>(list.size());
+  });
+}
+
+// The text of `sweep results`: the ranking (sweeps::rank_configurations, rank.hpp), the
+// baselines by the same measure, the transfer table of a per-mission sweep.
+void print_results_text(sw::TrialStore& store, const sw::SweepRecord& sweep,
+                        const sw::SweepSpec& spec,
+                        const std::vector<sw::RankedConfiguration>& ranked,
+                        const std::map<int, nlohmann::json>& baselines,
+                        const nlohmann::json& transfer) {
   std::cout << "sweep " << sweep.name << " (" << sweep.id << "), ranked by mean "
             << spec.rank_by.metric << " at horizon " << spec.rank_by.horizon
             << " (mean over outputs, then over folds and seeds)\n";
@@ -605,15 +534,13 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
   }
   std::printf("%4s  %-40s %10s %10s %6s %6s %9s\n", "rank", "configuration", "parameters",
               spec.rank_by.metric.c_str(), "done", "failed", "train");
-  int rank = 1;
-  for (const Row* r : ranked) {
-    const double m = mean(r->values);
+  for (const auto& r : ranked) {
     // A configuration without a scored trial has no rank (and no parameter count yet).
-    const bool scored = std::isfinite(m);
-    std::printf("%4s  %-40s %10s %10s %6d %6d %9s\n", scored ? std::to_string(rank++).c_str() : "-",
-                r->label.c_str(), r->done ? std::to_string(r->parameters).c_str() : "-",
-                scored ? format_fixed(m, 4).c_str() : "-", r->done, r->failed,
-                duration_text(r->done ? r->seconds / r->done : NAN).c_str());
+    const bool scored = r.rank > 0;
+    std::printf("%4s  %-40s %10s %10s %6d %6d %9s\n", scored ? std::to_string(r.rank).c_str() : "-",
+                r.label.c_str(), r.done ? std::to_string(r.parameters).c_str() : "-",
+                scored ? format_fixed(r.score, 4).c_str() : "-", r.done, r.failed,
+                duration_text(r.done ? r.seconds / r.done : NAN).c_str());
   }
   if (!baselines.empty()) {
     // The baselines on the same folds, by the same measure.
@@ -624,7 +551,7 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
     }
     for (const auto& [name, values] : b) {
       std::printf("      %-40s %10s %10s\n", ("baseline " + name).c_str(), "",
-                  format_fixed(mean(values), 4).c_str());
+                  format_fixed(sw::mean_score(values), 4).c_str());
     }
   }
   if (!transfer.empty()) {
@@ -645,6 +572,55 @@ void run_results(const Context& ctx, const ResultsArgs& a) {
   }
 }
 
+void run_results(const Context& ctx, const ResultsArgs& a) {
+  auto db = ctx.open_existing_db();
+  sw::TrialStore store(db);
+  const sw::SweepRecord sweep = store.get_sweep(a.id);
+  const sw::SweepSpec spec = sw::stored_spec(sweep);
+  const auto trials = store.trials(sweep.id);
+  // per_mission sweeps: each mission's best configuration on every mission (sweeps/results.hpp).
+  nlohmann::json transfer = nlohmann::json::array();
+  for (const auto& row : sw::transfer_table(db, store, sweep, spec, trials)) {
+    transfer.push_back({{"mission", row.trained_on},
+                        {"configuration", row.configuration},
+                        {"label", row.label},
+                        {"scores", row.scores}});
+  }
+  std::map<int, nlohmann::json> baselines;  // per fold, from its first done trial
+  const nlohmann::json list = trials_json(trials, baselines);
+  // The one ranking (sweeps/rank.hpp), as report and retrain rank.
+  const auto ranked = sw::rank_configurations(trials, spec.rank_by, spec.grid);
+
+  if (!a.csv.empty()) write_trials_csv(a.csv, list, spec);
+  if (!a.json) {
+    print_results_text(store, sweep, spec, ranked, baselines, transfer);
+    return;
+  }
+  nlohmann::json baselines_json = nlohmann::json::array();
+  for (const auto& [fold, b] : baselines)
+    baselines_json.push_back({{"fold", fold}, {"baselines", b}});
+  nlohmann::json ranking = nlohmann::json::array();
+  for (const auto& r : ranked) {
+    const bool scored = r.rank > 0;
+    ranking.push_back({{"rank", scored ? nlohmann::json(r.rank) : nlohmann::json()},
+                       {"configuration", r.configuration},
+                       {"label", r.label},
+                       {"parameters", r.parameters},
+                       {"done", r.done},
+                       {"failed", r.failed},
+                       {"mean", scored ? nlohmann::json(r.score) : nlohmann::json()}});
+  }
+  print_json({{"sweep_id", sweep.id},
+              {"name", sweep.name},
+              {"state", std::string(sw::to_string(sweep.state))},
+              {"parent", sweep.parent.empty() ? nlohmann::json() : nlohmann::json(sweep.parent)},
+              {"rank_by", {{"metric", spec.rank_by.metric}, {"horizon", spec.rank_by.horizon}}},
+              {"trials", list},
+              {"baselines", baselines_json},
+              {"ranking", ranking},
+              {"transfer", transfer}});
+}
+
 // ---- list, cancel, delete, export-model ------------------------------------------------------
 
 void run_list(const Context& ctx, bool json) {
@@ -655,7 +631,7 @@ void run_list(const Context& ctx, bool json) {
     nlohmann::json j = counts_json(store.counts(s.id));
     j["sweep_id"] = s.id;
     j["name"] = s.name;
-    j["state"] = s.state;
+    j["state"] = std::string(sw::to_string(s.state));
     j["created_at"] = s.created_at;
     j["spec"] = s.spec_path;
     j["parent"] = s.parent.empty() ? nlohmann::json() : nlohmann::json(s.parent);
@@ -777,7 +753,7 @@ void register_sweep_commands(CLI::App& app, Context& ctx) {
     auto db = ctx.open_existing_db();
     sw::TrialStore store(db);
     const auto s = store.get_sweep(cancel_id);
-    store.set_sweep_state(s.id, "cancelled");
+    store.set_sweep_state(s.id, sw::SweepState::Cancelled);
     std::cout << "sweep " << s.id << " cancelled\n";
   });
 

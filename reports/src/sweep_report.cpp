@@ -9,6 +9,7 @@
 #include "anemone/reports/statistics.hpp"
 #include "anemone/schema/error.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/sweeps/rank.hpp"
 
 namespace anemone::reports {
 namespace {
@@ -16,7 +17,10 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 const std::set<std::string> kNaiveBaselines = {"hold", "training_mean"};
 
-bool higher_is_better(const std::string& metric) { return metric == "fit_pct"; }
+// The direction of a rank metric is the sweeps' (sweeps/rank.hpp), which ranks the table.
+bool higher_is_better(const std::string& metric) {
+  return sweeps::metric_direction(metric) == sweeps::Direction::HigherIsBetter;
+}
 
 double metric_of(const OutputScore& score, const std::string& metric) {
   if (metric == "fit_pct") return score.fit_pct;
@@ -70,13 +74,17 @@ std::string rank_horizon_of(const SweepReportInput& input, const SweepReportOpti
 }
 
 // The ranking score of one set of metrics: the rank metric at the rank horizon, averaged over
-// outputs.
+// outputs in the order of their names, as sweeps::rank_value averages a stored trial's (so that
+// `sweep results` and the report rank the same doubles).
 double rank_score(const HorizonScores& metrics, const SweepReportInput& input,
                   const std::string& horizon, const std::string& metric, const std::string& who) {
-  double sum = 0.0;
+  std::map<std::string, double> by_name;
   for (const auto& output : input.outputs)
-    sum += metric_of(score_at(metrics, horizon, output.name, who), metric);
-  return input.outputs.empty() ? kNaN : sum / static_cast<double>(input.outputs.size());
+    by_name[output.name] = metric_of(score_at(metrics, horizon, output.name, who), metric);
+  std::vector<double> values;
+  values.reserve(by_name.size());
+  for (const auto& [name, value] : by_name) values.push_back(value);
+  return sweeps::mean_score(values);
 }
 
 std::vector<const TrialResult*> trials_of(const SweepReportInput& input,
@@ -241,7 +249,7 @@ Table architecture_table(const SweepReportInput& input,
               : Cell::label("\u2014"));
     }
     row.push_back(Cell::number(s.mean_training_s, time_digits));
-    row.push_back(Cell::integer(s.rank));
+    row.push_back(s.rank > 0 ? Cell::integer(s.rank) : Cell::label("\u2014"));
     table.rows.push_back(std::move(row));
   }
   for (const auto& name : baselines) {
@@ -602,22 +610,22 @@ std::vector<ConfigurationSummary> summarize_configurations(const SweepReportInpu
   const std::string& metric = options.rank_metric;
   metric_of(OutputScore{}, metric);  // validates the name
   std::vector<ConfigurationSummary> summaries;
+  std::vector<std::vector<double>> scores;  // per summary, each trial's rank score
   for (const auto& trial : input.trials) {
     auto it = std::find_if(summaries.begin(), summaries.end(),
                            [&](const auto& s) { return s.configuration == trial.configuration; });
     if (it == summaries.end()) {
       summaries.push_back(
           {trial.configuration, trial.options, trial.parameters, 0, 0.0, 0.0, 0, false});
+      scores.emplace_back();
       it = summaries.end() - 1;
     }
     ++it->trials;
     it->mean_training_s += trial.training_s;
-    it->score += rank_score(trial.metrics, input, horizon, metric, trial_name(trial));
+    scores[static_cast<std::size_t>(it - summaries.begin())].push_back(
+        rank_score(trial.metrics, input, horizon, metric, trial_name(trial)));
   }
-  for (auto& s : summaries) {
-    s.mean_training_s /= static_cast<double>(s.trials);
-    s.score /= static_cast<double>(s.trials);
-  }
+  for (auto& s : summaries) s.mean_training_s /= static_cast<double>(s.trials);
   for (auto& s : summaries) {
     std::vector<double> values;
     for (const auto& e : input.ensembles) {
@@ -648,18 +656,16 @@ std::vector<ConfigurationSummary> summarize_configurations(const SweepReportInpu
       }
     }
   }
-  const bool higher = higher_is_better(metric);
-  std::stable_sort(summaries.begin(), summaries.end(), [&](const auto& a, const auto& b) {
-    if (std::isnan(a.score) != std::isnan(b.score)) return std::isnan(b.score);
-    return higher ? a.score > b.score : a.score < b.score;
-  });
-  // Competition ranking: equal scores share a rank ("1, 2, 2, 4").
-  for (std::size_t i = 0; i < summaries.size(); ++i) {
-    summaries[i].rank = i > 0 && summaries[i].score == summaries[i - 1].score
-                            ? summaries[i - 1].rank
-                            : static_cast<int>(i + 1);
+  // The one ranking (sweeps/rank.hpp): the mean over trials, competition ranking on ties
+  // ("1, 2, 2, 4"), the unranked (no number) last with rank 0; `sweep results` prints the same.
+  std::vector<ConfigurationSummary> ranked;
+  ranked.reserve(summaries.size());
+  for (const auto& e : sweeps::rank(scores, sweeps::metric_direction(metric))) {
+    ranked.push_back(std::move(summaries[e.index]));
+    ranked.back().score = e.score;
+    ranked.back().rank = e.rank;
   }
-  return summaries;
+  return ranked;
 }
 
 Document build_sweep_report(const SweepReportInput& input, const SweepReportOptions& options) {

@@ -51,7 +51,7 @@ ModelReportInput best_on_held_out(schema::Database& db, sweeps::TrialStore& stor
   const sweeps::TrialRecord* first = nullptr;
   std::string seeds;
   for (const auto& t : trials) {
-    if (t.state != "done" || t.fold_index != fold ||
+    if (t.state != sweeps::TrialState::Done || t.fold_index != fold ||
         sweeps::configuration_label(t.configuration, spec.grid) != best.configuration)
       continue;
     if (!first) first = &t;
@@ -110,7 +110,7 @@ LoadedSweepReport load_sweep_report(schema::Database& db, const SweepReportReque
   bool channels_known = false;
   const std::vector<sweeps::TrialRecord> trials = store.trials(sweep.id);
   for (const auto& t : trials) {
-    if (t.state != "done") continue;
+    if (t.state != sweeps::TrialState::Done) continue;
     if (!channels_known) {
       // Channel names and units from the first done trial's model.
       const auto model = analysis::model_file_from_bytes(store.model(t.key), "trial " + t.key);
@@ -147,11 +147,13 @@ LoadedSweepReport load_sweep_report(schema::Database& db, const SweepReportReque
     }
   }
   if (in.trials.empty()) {
-    const auto failed = std::find_if(trials.begin(), trials.end(),
-                                     [](const auto& t) { return t.state == "failed"; });
+    const auto failed = std::find_if(trials.begin(), trials.end(), [](const auto& t) {
+      return t.state == sweeps::TrialState::Failed;
+    });
     const bool ended =
-        !trials.empty() && std::all_of(trials.begin(), trials.end(),
-                                       [](const auto& t) { return t.state == "failed"; });
+        !trials.empty() && std::all_of(trials.begin(), trials.end(), [](const auto& t) {
+          return t.state == sweeps::TrialState::Failed;
+        });
     if (ended) {  // running it again would do nothing
       throw Error("sweep " + sweep.id + " in " + db.path().string() + ": every trial failed (" +
                   failed->reason + "); nothing to report. anemone sweep results " + sweep.id +

@@ -7,6 +7,7 @@
 #include "anemone/analysis/model_file.hpp"
 #include "anemone/schema/clock.hpp"
 #include "anemone/schema/error.hpp"
+#include "anemone/sweeps/store.hpp"
 
 namespace anemone::sweeps {
 namespace {
@@ -23,27 +24,29 @@ std::span<const std::byte> bytes_of(const std::string& s) {
 }
 
 struct OtherSweep {
-  std::string id, name, spec_path, spec_text, spec_json, datasets, folds, kernels, state,
-      created_at, finished_at, parent;
+  std::string id, name, spec_path, spec_text, spec_json, datasets, folds, kernels, created_at,
+      finished_at, parent;
+  SweepState state = SweepState::Active;
 };
 
 // A trial row of the other database, every column as stored.
 struct OtherTrial {
-  std::string key, configuration, fold, train_command, kernels, state, reason, result, curve,
-      started_at, finished_at;
+  std::string key, configuration, fold, train_command, kernels, reason, result, curve, started_at,
+      finished_at;
+  TrialState state = TrialState::Pending;
   std::int64_t seed = 0, attempts = 0, ordinal = 0, fold_index = 0;
   double seconds = 0.0, cost = 0.0;
   bool has_reason = false, has_result = false, has_curve = false, has_model = false,
        has_checkpoint = false, has_seconds = false, has_finished_at = false, has_started_at = false;
   std::string model, checkpoint;
-  bool finished() const { return state == "done" || state == "failed"; }
+  bool finished() const { return state == TrialState::Done || state == TrialState::Failed; }
 };
 
 std::string short_hash(const std::string& h) { return h.substr(0, 12); }
 
 // Why the stored model of `t` cannot belong to a sweep over `datasets`, or "" when it can.
 std::string model_mismatch(const OtherTrial& t, const nlohmann::json& datasets) {
-  if (t.state != "done") return "";
+  if (t.state != TrialState::Done) return "";
   an::ModelFile model;
   try {
     model = an::model_file_from_bytes(t.model, "trial " + short_hash(t.key));
@@ -135,7 +138,7 @@ MergeSummary merge_database(schema::Database& into, const std::filesystem::path&
       o.datasets = s.column_text(5);
       o.folds = s.column_text(6);
       o.kernels = s.column_text(7);
-      o.state = s.column_text(8);
+      o.state = parse_sweep_state(s.column_text(8));
       o.created_at = s.column_text(9);
       o.finished_at = s.column_text(10);
       o.parent = s.column_text(11);
@@ -201,7 +204,7 @@ MergeSummary merge_database(schema::Database& into, const std::filesystem::path&
         t.seed = s.column_int(3);
         t.train_command = s.column_text(4);
         t.kernels = s.column_text(5);
-        t.state = s.column_text(6);
+        t.state = parse_trial_state(s.column_text(6));
         t.has_reason = !s.is_null(7);
         if (t.has_reason) t.reason = s.column_text(7);
         t.attempts = s.column_int(8);
@@ -245,9 +248,10 @@ MergeSummary merge_database(schema::Database& into, const std::filesystem::path&
           .bind(6, o.datasets)
           .bind(7, o.folds)
           .bind(8, o.kernels)
-          .bind(9, o.state == "finished" ? "finished" : "active")
+          .bind(9, to_string(o.state == SweepState::Finished ? SweepState::Finished
+                                                             : SweepState::Active))
           .bind(10, o.created_at)
-          .bind(11, o.state == "finished" ? o.finished_at : std::string())
+          .bind(11, o.state == SweepState::Finished ? o.finished_at : std::string())
           .bind(12, o.parent);
       s.run();
     }
@@ -270,10 +274,11 @@ MergeSummary merge_database(schema::Database& into, const std::filesystem::path&
     for (const OtherTrial& t : trials) {
       state_here.reset();
       state_here.bind(1, t.key);
-      const std::optional<std::string> here =
-          state_here.step() ? std::optional<std::string>(state_here.column_text(0)) : std::nullopt;
+      const std::optional<TrialState> here =
+          state_here.step() ? std::optional(parse_trial_state(state_here.column_text(0)))
+                            : std::nullopt;
       state_here.reset();
-      const bool finished_here = here && (*here == "done" || *here == "failed");
+      const bool finished_here = here && (*here == TrialState::Done || *here == TrialState::Failed);
       if (t.finished() && !finished_here) {
         if (t.kernels != kernels) {
           refuse("trials computed with the " + t.kernels + " kernel build; the sweep here holds " +
@@ -291,7 +296,7 @@ MergeSummary merge_database(schema::Database& into, const std::filesystem::path&
             .bind(4, t.seed)
             .bind(5, t.train_command)
             .bind(6, t.kernels)
-            .bind(7, t.state)
+            .bind(7, to_string(t.state))
             .bind(8, t.has_reason ? std::optional<std::string>(t.reason) : std::nullopt)
             .bind(9, t.attempts)
             .bind(10, t.has_result ? std::optional<std::string>(t.result) : std::nullopt)

@@ -385,7 +385,7 @@ class Root {
     MpiRunSummary summary;
     summary.counts = store_->counts(sweep_->record.id);
     if (summary.counts.pending == 0 && summary.counts.running == 0 && !stopping())
-      store_->set_sweep_state(sweep_->record.id, "finished");
+      store_->set_sweep_state(sweep_->record.id, SweepState::Finished);
     summary.ranks = n;
     summary.finished = finished_;
     summary.finished_by_root = finished_by_root_;
@@ -490,7 +490,7 @@ class Root {
           store_->heartbeat(h.key, worker_id(r));
       }
       if (own_key_) store_->heartbeat(*own_key_, worker_id(0));
-      if (store_->sweep_state(sweep_->record.id) == "cancelled") cancelled_ = true;
+      if (store_->sweep_state(sweep_->record.id) == SweepState::Cancelled) cancelled_ = true;
     }
     report_progress(false);
   }

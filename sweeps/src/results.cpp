@@ -9,6 +9,7 @@
 #include "anemone/logger/dataset.hpp"
 #include "anemone/logger/store.hpp"
 #include "anemone/sweeps/folds.hpp"
+#include "anemone/sweeps/rank.hpp"
 #include "anemone/sweeps/trial.hpp"
 
 namespace anemone::sweeps {
@@ -83,6 +84,14 @@ nlohmann::json configuration_without_seed(const nlohmann::json& configuration) {
   return c;
 }
 
+ConfigurationKey configuration_key(const nlohmann::json& configuration) {
+  ConfigurationKey key;
+  for (const auto& [name, value] : configuration.items()) {
+    if (name != "seed") key[name] = value.is_string() ? value.get<std::string>() : value.dump();
+  }
+  return key;
+}
+
 std::string configuration_label(const nlohmann::json& configuration,
                                 const std::vector<GridAxis>& grid) {
   std::string text;
@@ -96,26 +105,62 @@ std::string configuration_label(const nlohmann::json& configuration,
 double rank_value(const nlohmann::json& metrics, const RankBy& rank) {
   if (!metrics.is_object()) return std::nan("");
   const auto& h = metrics.value(rank.horizon, nlohmann::json::object());
-  double sum = 0;
-  int n = 0;
+  std::vector<double> per_channel;
   for (const auto& [channel, m] : h.items()) {
     if (!m.contains(rank.metric) || !m[rank.metric].is_number()) return std::nan("");
-    sum += m[rank.metric].get<double>();
-    ++n;
+    per_channel.push_back(m[rank.metric].get<double>());
   }
-  return n ? sum / n : std::nan("");
+  return mean_score(per_channel);
+}
+
+std::vector<RankedConfiguration> rank_configurations(const std::vector<TrialRecord>& trials,
+                                                     const RankBy& rank_by,
+                                                     const std::vector<GridAxis>& grid) {
+  std::vector<RankedConfiguration> rows;
+  std::map<ConfigurationKey, std::size_t> index;
+  for (const auto& t : trials) {
+    ConfigurationKey key = configuration_key(t.configuration);
+    auto it = index.find(key);
+    if (it == index.end()) {
+      RankedConfiguration row;
+      row.configuration = configuration_without_seed(t.configuration);
+      row.label = configuration_label(row.configuration, grid);
+      row.key = key;
+      it = index.emplace(std::move(key), rows.size()).first;
+      rows.push_back(std::move(row));
+    }
+    RankedConfiguration& r = rows[it->second];
+    if (t.state == TrialState::Done) {
+      ++r.done;
+      r.parameters = t.result.value("parameters", 0);
+      r.seconds += t.result.value("seconds", 0.0);
+      r.values.push_back(rank_value(t.result.value("metrics", nlohmann::json::object()), rank_by));
+    } else if (t.state == TrialState::Failed) {
+      ++r.failed;
+    }
+  }
+  std::vector<std::vector<double>> values;
+  values.reserve(rows.size());
+  for (const auto& r : rows) values.push_back(r.values);
+  std::vector<RankedConfiguration> ranked;
+  ranked.reserve(rows.size());
+  for (const auto& e : rank(values, metric_direction(rank_by.metric))) {
+    ranked.push_back(std::move(rows[e.index]));
+    ranked.back().score = e.score;
+    ranked.back().rank = e.rank;
+  }
+  return ranked;
 }
 
 std::vector<EnsembleScore> seed_ensemble_scores(schema::Database& db, TrialStore& store,
                                                 const SweepRecord& sweep, const SweepSpec& spec,
                                                 const std::vector<TrialRecord>& trials) {
   // (configuration, fold) -> its done trials, in the order of `trials`.
-  std::vector<std::pair<std::string, int>> order;
-  std::map<std::pair<std::string, int>, std::vector<const TrialRecord*>> groups;
+  std::vector<std::pair<ConfigurationKey, int>> order;
+  std::map<std::pair<ConfigurationKey, int>, std::vector<const TrialRecord*>> groups;
   for (const auto& t : trials) {
-    if (t.state != "done") continue;
-    const std::pair<std::string, int> key{configuration_without_seed(t.configuration).dump(),
-                                          t.fold_index};
+    if (t.state != TrialState::Done) continue;
+    const std::pair<ConfigurationKey, int> key{configuration_key(t.configuration), t.fold_index};
     auto& members = groups[key];
     if (members.empty()) order.push_back(key);
     members.push_back(&t);
@@ -125,7 +170,7 @@ std::vector<EnsembleScore> seed_ensemble_scores(schema::Database& db, TrialStore
   for (const auto& key : order) {
     const auto& members = groups[key];
     EnsembleScore s;
-    s.configuration = nlohmann::json::parse(key.first);
+    s.configuration = configuration_without_seed(members.front()->configuration);
     s.label = configuration_label(s.configuration, spec.grid);
     s.fold = key.second;
     s.members = static_cast<int>(members.size());
@@ -170,38 +215,28 @@ std::vector<TransferRow> transfer_table(schema::Database& db, TrialStore& store,
   std::vector<TransferRow> table;
   if (!spec.per_mission) return table;
   SweepData data(db, sweep);
-  const bool higher_better = spec.rank_by.metric == "fit_pct";
   for (const auto& group : spec.missions) {
-    std::map<std::string, std::vector<const TrialRecord*>> by_config;
+    std::vector<TrialRecord> done;
     for (const auto& t : trials) {
-      if (t.state != "done" || t.fold.value("group", "") != group) continue;
-      by_config[configuration_without_seed(t.configuration).dump()].push_back(&t);
+      if (t.state == TrialState::Done && t.fold.value("group", "") == group) done.push_back(t);
     }
-    std::string best;
-    double best_value = std::nan("");
-    for (const auto& [config, list] : by_config) {
-      double sum = 0;
-      for (const auto* t : list) sum += rank_value(t->result["metrics"], spec.rank_by);
-      const double v = sum / static_cast<double>(list.size());
-      if (std::isnan(best_value) || (higher_better ? v > best_value : v < best_value)) {
-        best_value = v;
-        best = config;
-      }
-    }
-    if (best.empty()) continue;
+    const auto ranked = rank_configurations(done, spec.rank_by, spec.grid);
+    if (ranked.empty()) continue;
+    const RankedConfiguration& best = ranked.front();
     TransferRow row;
     row.trained_on = group;
-    row.configuration = nlohmann::json::parse(best);
-    row.label = configuration_label(row.configuration, spec.grid);
+    row.configuration = best.configuration;
+    row.label = best.label;
     for (const auto& other : spec.missions) {
       if (other == group) {
-        row.scores[other] = best_value;
+        row.scores[other] = best.score;
         continue;
       }
       double sum = 0;
       int n = 0;
-      for (const auto* t : by_config[best]) {
-        const an::ModelFile model = stored_model(store, *t);
+      for (const auto& t : done) {
+        if (configuration_key(t.configuration) != best.key) continue;
+        const an::ModelFile model = stored_model(store, t);
         const an::SequenceSet& mission = data.mission(other, model.dataset);
         const auto output =
             an::model_output({model}, mission, an::EvalMode::Simulation, {}, spec.warmup_s);

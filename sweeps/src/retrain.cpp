@@ -6,18 +6,13 @@
 
 #include "anemone/schema/error.hpp"
 #include "anemone/schema/numbers.hpp"
+#include "anemone/sweeps/rank.hpp"
 #include "anemone/sweeps/results.hpp"
 
 namespace anemone::sweeps {
 namespace {
 
 namespace an = anemone::analysis;
-
-bool better(double a, double b, const RankBy& rank) {
-  if (std::isnan(b)) return !std::isnan(a);
-  if (std::isnan(a)) return false;
-  return rank.metric == "fit_pct" ? a > b : a < b;
-}
 
 // A TOML basic string (JSON's escapes are TOML's).
 std::string toml_string(const std::string& text) { return nlohmann::json(text).dump(); }
@@ -45,33 +40,19 @@ SweepSpec retrain_spec(const SweepRecord& parent, const std::vector<TrialRecord>
   if (missions.empty()) throw Error("give the new mission(s) with --mission");
   const SweepSpec p = stored_spec(parent);
 
-  // The parent's configurations ranked by the mean rank_by over their done trials.
+  // The parent's configurations with a done trial, best first by the ranking `sweep results`
+  // prints (rank_configurations); an unranked one (no number) only after every ranked one.
   const auto configs = p.configurations();
   const auto numbers = grid_numbers(p);
-  std::vector<std::vector<double>> values(configs.size());
-  for (std::size_t i = 0; i < configs.size(); ++i) {
-    const nlohmann::json wanted =
-        configuration_without_seed(nlohmann::json(an::resolve_train_options(configs[i])));
-    for (const auto& t : parent_trials) {
-      if (t.state == "done" && configuration_without_seed(t.configuration) == wanted) {
-        values[i].push_back(
-            rank_value(t.result.value("metrics", nlohmann::json::object()), p.rank_by));
-      }
-    }
-  }
+  std::map<ConfigurationKey, std::size_t> grid_index;
+  for (std::size_t i = 0; i < configs.size(); ++i)
+    grid_index[configuration_key(nlohmann::json(an::resolve_train_options(configs[i])))] = i;
   std::vector<std::size_t> order;
-  std::vector<double> mean(configs.size(), std::nan(""));
-  for (std::size_t i = 0; i < configs.size(); ++i) {
-    if (values[i].empty()) continue;
-    double sum = 0;
-    for (double v : values[i]) sum += v;
-    mean[i] = sum / static_cast<double>(values[i].size());
-    order.push_back(i);
+  for (const auto& c : rank_configurations(parent_trials, p.rank_by, p.grid)) {
+    const auto it = grid_index.find(c.key);
+    if (c.done > 0 && it != grid_index.end()) order.push_back(it->second);
   }
   if (order.empty()) throw Error("sweep " + parent.id + " has no done trial to retrain from");
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    return better(mean[a], mean[b], p.rank_by);
-  });
   if (order.size() > static_cast<std::size_t>(top)) order.resize(static_cast<std::size_t>(top));
 
   // The missions of the new sweep.
@@ -136,6 +117,7 @@ SweepSpec retrain_spec(const SweepRecord& parent, const std::vector<TrialRecord>
 InitTrials warm_start_trials(const SweepSpec& spec, const SweepSpec& parent_spec,
                              const std::vector<TrialRecord>& parent_trials) {
   InitTrials init;
+  const Direction direction = metric_direction(parent_spec.rank_by.metric);
   const auto configs = spec.configurations();
   for (std::size_t c = 0; c < configs.size(); ++c) {
     for (std::uint64_t seed : spec.seeds) {
@@ -146,14 +128,14 @@ InitTrials warm_start_trials(const SweepSpec& spec, const SweepSpec& parent_spec
       double best_value = std::nan("");
       for (bool same_seed : {true, false}) {
         for (const auto& t : parent_trials) {
-          if (t.state != "done") continue;
+          if (t.state != TrialState::Done) continue;
           const bool match = same_seed ? t.configuration == wanted
                                        : configuration_without_seed(t.configuration) ==
                                              configuration_without_seed(wanted);
           if (!match) continue;
           const double v =
               rank_value(t.result.value("metrics", nlohmann::json::object()), parent_spec.rank_by);
-          if (!best || better(v, best_value, parent_spec.rank_by)) {
+          if (!best || better(v, best_value, direction)) {
             best = &t;
             best_value = v;
           }

@@ -111,7 +111,7 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
       TrialStore ws(wdb);
       const WorkerId me = WorkerId::self(thread);
       while (!stopping()) {
-        if (ws.sweep_state(id) == "cancelled") {
+        if (ws.sweep_state(id) == SweepState::Cancelled) {
           cancelled = true;
           break;
         }
@@ -141,7 +141,7 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
           if (now - last_beat > std::chrono::seconds(5)) {
             last_beat = now;
             if (!ws.heartbeat(trial.key, me)) return false;  // taken over: stop quietly
-            if (ws.sweep_state(id) == "cancelled") cancelled = true;
+            if (ws.sweep_state(id) == SweepState::Cancelled) cancelled = true;
           }
           const bool stop = stopping();
           if (stop || std::chrono::duration<double>(now - last_checkpoint).count() >
@@ -209,7 +209,7 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
   report();
   if (!worker_error.empty()) throw Error("sweep " + id + ": " + worker_error);
   TrialCounts counts = store.counts(id);
-  if (counts.pending == 0 && counts.running == 0) store.set_sweep_state(id, "finished");
+  if (counts.pending == 0 && counts.running == 0) store.set_sweep_state(id, SweepState::Finished);
   return counts;
 }
 

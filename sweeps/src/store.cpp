@@ -75,7 +75,7 @@ SweepRecord read_sweep(const schema::Statement& s) {
   r.datasets = json_column(s, 5, sweep + "'s datasets");
   r.folds = json_column(s, 6, sweep + "'s folds");
   r.kernels = s.column_text(7);
-  r.state = s.column_text(8);
+  r.state = parse_sweep_state(s.column_text(8));
   r.created_at = s.column_text(9);
   r.finished_at = s.column_text(10);
   r.parent = s.column_text(11);
@@ -83,6 +83,49 @@ SweepRecord read_sweep(const schema::Statement& s) {
 }
 
 }  // namespace
+
+std::string_view to_string(TrialState state) {
+  switch (state) {
+    case TrialState::Pending:
+      return "pending";
+    case TrialState::Running:
+      return "running";
+    case TrialState::Done:
+      return "done";
+    case TrialState::Failed:
+      return "failed";
+  }
+  return "pending";
+}
+
+TrialState parse_trial_state(std::string_view text) {
+  if (text == "pending") return TrialState::Pending;
+  if (text == "running") return TrialState::Running;
+  if (text == "done") return TrialState::Done;
+  if (text == "failed") return TrialState::Failed;
+  throw Error("unknown trial state '" + std::string(text) +
+              "' (expected pending, running, done or failed)");
+}
+
+std::string_view to_string(SweepState state) {
+  switch (state) {
+    case SweepState::Active:
+      return "active";
+    case SweepState::Cancelled:
+      return "cancelled";
+    case SweepState::Finished:
+      return "finished";
+  }
+  return "active";
+}
+
+SweepState parse_sweep_state(std::string_view text) {
+  if (text == "active") return SweepState::Active;
+  if (text == "cancelled") return SweepState::Cancelled;
+  if (text == "finished") return SweepState::Finished;
+  throw Error("unknown sweep state '" + std::string(text) +
+              "' (expected active, cancelled or finished)");
+}
 
 std::string WorkerId::text() const {
   return host + ":" + std::to_string(pid) + ":" + std::to_string(thread);
@@ -197,11 +240,11 @@ std::vector<SweepRecord> TrialStore::list_sweeps() {
   return out;
 }
 
-std::string TrialStore::sweep_state(const std::string& id) {
+SweepState TrialStore::sweep_state(const std::string& id) {
   auto s = db_.prepare("SELECT state FROM sweeps WHERE id = ?");
   s.bind(1, id);
   if (!s.step()) throw Error("no sweep '" + id + "' in " + db_.path().string());
-  return s.column_text(0);
+  return parse_sweep_state(s.column_text(0));
 }
 
 SweepSpec stored_spec(const SweepRecord& sweep) {
@@ -210,11 +253,11 @@ SweepSpec stored_spec(const SweepRecord& sweep) {
                           path.has_parent_path() ? path.parent_path() : ".");
 }
 
-void TrialStore::set_sweep_state(const std::string& id, const std::string& state) {
+void TrialStore::set_sweep_state(const std::string& id, SweepState state) {
   auto s = db_.prepare(
       "UPDATE sweeps SET state = ?, finished_at = CASE WHEN ? = 'finished' THEN ? ELSE "
       "finished_at END WHERE id = ?");
-  s.bind(1, state).bind(2, state).bind(3, utc_now_iso8601()).bind(4, id);
+  s.bind(1, to_string(state)).bind(2, to_string(state)).bind(3, utc_now_iso8601()).bind(4, id);
   s.run();
 }
 
@@ -233,12 +276,21 @@ TrialCounts TrialStore::counts(const std::string& sweep_id) {
   s.bind(1, sweep_id);
   TrialCounts c;
   while (s.step()) {
-    const std::string state = s.column_text(0);
     const std::int64_t n = s.column_int(1);
-    if (state == "pending") c.pending = n;
-    if (state == "running") c.running = n;
-    if (state == "done") c.done = n;
-    if (state == "failed") c.failed = n;
+    switch (parse_trial_state(s.column_text(0))) {
+      case TrialState::Pending:
+        c.pending = n;
+        break;
+      case TrialState::Running:
+        c.running = n;
+        break;
+      case TrialState::Done:
+        c.done = n;
+        break;
+      case TrialState::Failed:
+        c.failed = n;
+        break;
+    }
   }
   return c;
 }
@@ -291,7 +343,7 @@ std::optional<ClaimedTrial> TrialStore::claim(const std::string& sweep_id, const
   const std::int64_t now = now_ns();
   std::optional<std::string> key;
   while (s.step()) {
-    if (s.column_text(1) == "pending") {
+    if (parse_trial_state(s.column_text(1)) == TrialState::Pending) {
       key = s.column_text(0);
       break;
     }
@@ -346,7 +398,7 @@ bool TrialStore::finish(const std::string& key, const WorkerId& worker, const Tr
       "UPDATE trials SET state = ?, reason = ?, result = ?, curve = ?, model = ?, "
       "checkpoint = NULL, kernels = ?, seconds = ?, finished_at = ?, worker = NULL, "
       "heartbeat_ns = NULL WHERE key = ? AND state = 'running' AND worker = ?");
-  s.bind(1, outcome.done ? "done" : "failed");
+  s.bind(1, to_string(outcome.done ? TrialState::Done : TrialState::Failed));
   if (outcome.done) {
     s.bind_null(2);
   } else {
@@ -397,7 +449,7 @@ std::vector<TrialRecord> TrialStore::trials(const std::string& sweep_id) {
     r.key = s.column_text(0);
     r.ordinal = static_cast<int>(s.column_int(1));
     r.fold_index = static_cast<int>(s.column_int(2));
-    r.state = s.column_text(3);
+    r.state = parse_trial_state(s.column_text(3));
     r.reason = s.column_text(4);
     const std::string trial = "trial " + r.key.substr(0, 12) + " of sweep " + sweep_id;
     r.configuration = json_column(s, 5, trial + ": its configuration");
@@ -423,13 +475,14 @@ std::string TrialStore::model(const std::string& key_or_prefix, std::string* ful
                 " (anemone sweep results lists the keys)");
   }
   const std::string key = s.column_text(0);
-  const std::string state = s.column_text(1);
+  const TrialState state = parse_trial_state(s.column_text(1));
   std::string bytes = s.is_null(2) ? "" : blob_text(s, 2);
   if (s.step()) {
     throw Error("trial key prefix '" + key_or_prefix + "' is ambiguous: give more characters");
   }
-  if (state != "done" || bytes.empty()) {
-    throw Error("trial " + key.substr(0, 12) + " is " + state + ": only a done trial has a model");
+  if (state != TrialState::Done || bytes.empty()) {
+    throw Error("trial " + key.substr(0, 12) + " is " + std::string(to_string(state)) +
+                ": only a done trial has a model");
   }
   if (full_key) *full_key = key;
   return bytes;

@@ -74,8 +74,8 @@ std::map<std::string, std::string> results(const std::filesystem::path& db_path)
   sw::TrialStore store(db);
   std::map<std::string, std::string> out;
   for (const auto& t : store.trials(store.get_sweep("").id)) {
-    INFO(t.key << ": " << t.state << " " << t.reason);
-    CHECK(t.state == "done");
+    INFO(t.key << ": " << sw::to_string(t.state) << " " << t.reason);
+    CHECK(t.state == sw::TrialState::Done);
     REQUIRE(t.result.contains("metrics"));
     out[t.key] = t.result["metrics"].dump();
   }
@@ -212,7 +212,7 @@ TEST_CASE("a worker that lost its trial's lease cannot store its result over the
   CHECK(store.finish(held[1], a, a_result, 1.0));           // a's other trials are still a's
   for (const auto& t : store.trials(id)) {
     if (t.key == taken->key) {
-      CHECK(t.state == "failed");
+      CHECK(t.state == sw::TrialState::Failed);
       CHECK(t.reason == "b's run");
     }
   }

@@ -133,8 +133,10 @@ struct ConfigurationSummary {
   std::int64_t parameters = 0;
   std::int64_t trials = 0;
   double mean_training_s = 0.0;
-  double score = 0.0;            // mean over trials of the rank metric averaged over outputs
-  int rank = 0;                  // 1 = best
+  double score = 0.0;  // mean over trials of the rank metric averaged over outputs
+  // 1 = best; equal scores share a rank ("1, 2, 2, 4"); 0 = unranked (a score that is not a
+  // number), listed last: sweeps::rank (sweeps/rank.hpp), the ranking `sweep results` prints.
+  int rank = 0;
   bool beaten_by_naive = false;  // a naive baseline is better on some output and horizon
   // The seed ensembles' rank score, mean and std over folds (NaN without ensembles).
   double ensemble_score = std::numeric_limits<double>::quiet_NaN();

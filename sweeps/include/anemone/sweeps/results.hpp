@@ -4,9 +4,12 @@
 // per-mission sweep. `anemone sweep results` and `anemone report` both call these, so the two
 // print the same numbers.
 //
+//   configuration_key      the options of a trial's configuration without its seed: trials of
+//                          one configuration have equal keys
 //   configuration_label    "P=2 Q=1 hidden=8" from a trial's configuration and the spec's grid
 //   rank_value             a trial's (or baseline's) metrics -> the spec's rank_by value,
 //                          averaged over outputs
+//   rank_configurations    the sweep's configurations ranked by the one rule of rank.hpp
 //   seed_ensemble_scores   per (configuration, fold): the mean output of the seeds' models,
 //                          evaluated on the fold's test data at every horizon of the spec, as a
 //                          trial's eval does
@@ -33,6 +36,12 @@ namespace anemone::sweeps {
 // The configuration without its seed: the trials that differ only by seed share it.
 nlohmann::json configuration_without_seed(const nlohmann::json& configuration);
 
+// A configuration as a key: option name -> value, the seed left out. A trial's configuration is
+// resolved (analysis::resolve_train_options: every option, canonical text), so two spellings of
+// one configuration have one key.
+using ConfigurationKey = analysis::TrainOptionValues;
+ConfigurationKey configuration_key(const nlohmann::json& configuration);
+
 // "P=2 Q=1 hidden=8": the grid's options in the spec's order ("?" for one the configuration
 // lacks), "(fixed)" for a sweep without a grid.
 std::string configuration_label(const nlohmann::json& configuration,
@@ -42,6 +51,28 @@ std::string configuration_label(const nlohmann::json& configuration,
 // result["baselines"]) -> the rank_by metric at the rank_by horizon averaged over channels; NaN
 // when a channel's value is missing or not a number.
 double rank_value(const nlohmann::json& metrics, const RankBy& rank);
+
+// One configuration of a sweep with its place in the ranking (rank.hpp: the mean of rank_value
+// over its done trials, competition ranking on ties, unranked without a score).
+// NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
+struct RankedConfiguration {
+  ConfigurationKey key;
+  nlohmann::json configuration;  // without the seed
+  std::string label;             // configuration_label
+  int done = 0;
+  int failed = 0;
+  int parameters = 0;          // of its done trials (0 without one)
+  double seconds = 0.0;        // summed over its done trials
+  std::vector<double> values;  // rank_value of each done trial, in the order of `trials`
+  double score = 0.0;          // the mean of `values`; NaN when unranked
+  int rank = 0;                // 1 = best; 0 = unranked
+};
+
+// Every configuration with a trial in `trials` (any state), best first; configurations of equal
+// score, and the unranked, in the order of their first trial.
+std::vector<RankedConfiguration> rank_configurations(const std::vector<TrialRecord>& trials,
+                                                     const RankBy& rank_by,
+                                                     const std::vector<GridAxis>& grid);
 
 // The seed ensemble of one configuration on one fold.
 // NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
@@ -65,8 +96,8 @@ std::vector<EnsembleScore> seed_ensemble_scores(schema::Database& db, TrialStore
 analysis::SequenceSet fold_test_data(schema::Database& db, const SweepRecord& sweep,
                                      const Fold& fold, const analysis::DatasetSettings& settings);
 
-// One row of the transfer table: the best configuration of the mission `trained_on` (by rank_by
-// over that mission's folds, the mean over its done trials) and its rank_by value on every
+// One row of the transfer table: the best configuration of the mission `trained_on` (ranked by
+// rank_configurations over that mission's done trials) and its rank_by value on every
 // mission of the spec: on its own, the cross-validated mean; on each other, the mean over its
 // fold models (each trained on k-1 blocks of its mission) evaluated on the whole other mission.
 // NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -21,6 +22,19 @@
 #include "anemone/sweeps/trial.hpp"
 
 namespace anemone::sweeps {
+
+// A trial's state: pending -> running -> done | failed (the header says when each changes).
+enum class TrialState { Pending, Running, Done, Failed };
+// A sweep's state: active until every trial has ended (finished) or `sweep cancel` (cancelled;
+// running the sweep again makes it active).
+enum class SweepState { Active, Cancelled, Finished };
+// The database's text ("pending", "running", "done", "failed"; "active", "cancelled",
+// "finished"): the store and the JSON output speak it, the code compares the enums. parse_*
+// throws Error naming the text for any other.
+std::string_view to_string(TrialState state);
+TrialState parse_trial_state(std::string_view text);
+std::string_view to_string(SweepState state);
+SweepState parse_sweep_state(std::string_view text);
 
 struct SweepRecord {
   std::string id;
@@ -31,7 +45,7 @@ struct SweepRecord {
   nlohmann::json datasets;  // {mission: dataset hash}
   nlohmann::json folds;     // [Fold::to_json(), ...]
   std::string kernels;
-  std::string state = "active";  // active | cancelled | finished
+  SweepState state = SweepState::Active;
   std::string created_at;
   std::string finished_at;
   std::string parent;  // retrain: the sweep whose best configurations this one retrains; or ""
@@ -65,7 +79,7 @@ struct TrialRecord {
   std::string key;
   int ordinal = 0;
   int fold_index = 0;
-  std::string state;
+  TrialState state = TrialState::Pending;
   std::string reason;
   nlohmann::json configuration;  // resolved options
   nlohmann::json fold;
@@ -96,9 +110,9 @@ class TrialStore {
   // the database when there is none or the prefix is ambiguous.
   SweepRecord get_sweep(const std::string& id_or_prefix);
   std::vector<SweepRecord> list_sweeps();
-  // The sweep's state alone ("active", "cancelled", "finished"): what workers poll.
-  std::string sweep_state(const std::string& id);
-  void set_sweep_state(const std::string& id, const std::string& state);
+  // The sweep's state alone: what workers poll.
+  SweepState sweep_state(const std::string& id);
+  void set_sweep_state(const std::string& id, SweepState state);
   // Deletes the sweep and every trial no other sweep asks for.
   void delete_sweep(const std::string& id);
 
