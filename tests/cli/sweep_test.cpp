@@ -821,3 +821,83 @@ TEST_CASE("[eval] predictor = \"disturbance\" scores each trial as eval --predic
   auto list = run_anemone({"--db", db.string(), "sweep", "list", "--json"});
   CHECK(nlohmann::json::parse(list.out)["sweeps"].size() == 2);
 }
+
+TEST_CASE("tied configurations share a rank in sweep results and in the report, which agree",
+          "[cli][sweep][rank]") {
+  // online-lr is the online trainer's: under the batch trainer two values train the same model,
+  // so hidden=2 (and hidden=4) ties with itself. Before, sweep results numbered a tie 1, 2 while
+  // the report gave it 1, 1.
+  anemone::test::TempDir dir;
+  const std::string head = R"(name = "tie"
+[data]
+missions = ["transit", "approach"]
+rate = 10
+)" + sample_imports() + R"([train]
+epochs = 20
+window = 200
+[grid]
+hidden = ["2", "4"]
+online-lr = [0.01, 0.02]
+[cv]
+scheme = "train_test"
+train = ["transit"]
+test = ["approach"]
+)";
+  anemone::test::write_file(dir / "tie.toml", head);
+  const auto db = dir / "a.db";
+  REQUIRE(run_anemone({"--db", db.string(), "-q", "sweep", "run", (dir / "tie.toml").string()})
+              .exit_code == 0);
+
+  const auto j = sweep_results(db);
+  REQUIRE(j["ranking"].size() == 4);
+  std::map<std::string, int> ranks;  // label -> rank, from --json
+  for (const auto& r : j["ranking"]) ranks[r["label"]] = r["rank"].get<int>();
+  CHECK(ranks["hidden=2 online-lr=0.01"] == ranks["hidden=2 online-lr=0.02"]);
+  CHECK(ranks["hidden=4 online-lr=0.01"] == ranks["hidden=4 online-lr=0.02"]);
+  CHECK(j["ranking"][0]["mean"] == j["ranking"][1]["mean"]);
+  std::vector<int> in_order;
+  for (const auto& r : j["ranking"]) in_order.push_back(r["rank"].get<int>());
+  CHECK(in_order == std::vector<int>{1, 1, 3, 3});
+  // nrmse (the default rank_by) is lower-better: the lower mean first.
+  CHECK(j["ranking"][0]["mean"].get<double>() < j["ranking"][2]["mean"].get<double>());
+
+  // The text prints the same ranks.
+  auto r = run_anemone({"--db", db.string(), "sweep", "results"});
+  REQUIRE(r.exit_code == 0);
+  for (const auto& [label, rank] : ranks) {
+    INFO(r.out);
+    CHECK_THAT(r.out, Catch::Contains("\n   " + std::to_string(rank) + "  " + label + " "));
+  }
+
+  // The report's architecture table (its CSV) gives every configuration the same rank.
+  r = run_anemone(
+      {"--db", db.string(), "report", "--out", (dir / "rep").string(), "--format", "csv"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto table = csv_records(anemone::test::read_file(dir / "rep/csv/architectures.csv"));
+  REQUIRE(!table.empty());
+  REQUIRE(table[0].back() == "Rank");
+  int compared = 0;
+  for (std::size_t row = 1; row < table.size(); ++row) {
+    std::string label = table[row][0];
+    if (const auto dagger = label.find(" \u2020"); dagger != std::string::npos)
+      label.erase(dagger);  // flagged: a naive baseline beats it
+    if (!ranks.contains(label)) continue;  // a baseline
+    INFO(label);
+    CHECK(table[row].back() == std::to_string(ranks[label]));
+    ++compared;
+  }
+  CHECK(compared == 4);
+
+  // fit_pct is higher-better: ranked by it, the higher mean comes first.
+  const std::string by_fit = head + "[report]\nrank_by = { metric = \"fit_pct\" }\n";
+  anemone::test::write_file(dir / "fit.toml", by_fit);
+  REQUIRE(run_anemone({"--db", db.string(), "-q", "sweep", "run", (dir / "fit.toml").string()})
+              .exit_code == 0);
+  const auto f = sweep_results(db);
+  REQUIRE(f["rank_by"]["metric"] == "fit_pct");
+  REQUIRE(f["ranking"].size() == 4);
+  CHECK(f["ranking"][0]["rank"] == 1);
+  CHECK(f["ranking"][2]["rank"] == 3);
+  CHECK(f["ranking"][0]["mean"].get<double>() > f["ranking"][2]["mean"].get<double>());
+}

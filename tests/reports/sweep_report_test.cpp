@@ -266,3 +266,57 @@ TEST_CASE("a trial without a listed horizon is reported, not skipped", "[reports
   options.rank_metric = "accuracy";
   CHECK_THROWS_WITH(build_sweep_report(synthetic_sweep(), options), Catch::Contains("accuracy"));
 }
+
+TEST_CASE("equal scores share a rank in the report, as in sweep results (1, 2, 3, 3, 5)",
+          "[reports][sweep][rank]") {
+  // A ninth configuration whose trials score exactly as P=2 Q=1 hidden=4's (base 65, third).
+  SweepReportInput input = synthetic_sweep();
+  const std::size_t n = input.trials.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (input.trials[i].configuration != "P=2 Q=1 hidden=4") continue;
+    TrialResult copy = input.trials[i];
+    copy.configuration = "P=2 Q=1 hidden=4 (again)";
+    input.trials.push_back(copy);
+  }
+  const auto summaries = summarize_configurations(input);
+  REQUIRE(summaries.size() == 9);
+  std::vector<int> ranks;
+  for (const auto& s : summaries) ranks.push_back(s.rank);
+  // Before, the report already shared ranks; sweep results numbered them 3 and 4.
+  CHECK(ranks == std::vector<int>{1, 2, 3, 3, 5, 6, 7, 8, 9});
+  CHECK(summaries[2].configuration == "P=2 Q=1 hidden=4");  // the first of the tie first
+  CHECK(summaries[3].configuration == "P=2 Q=1 hidden=4 (again)");
+  CHECK(summaries[2].score == summaries[3].score);
+  const Table& t = first<Table>(section(build_sweep_report(input), "Architectures"));
+  CHECK(*t.rows[2].back().value == 3.0);
+  CHECK(*t.rows[3].back().value == 3.0);
+  CHECK(*t.rows[4].back().value == 5.0);
+}
+
+TEST_CASE("a lower-better rank metric ranks the lowest first and the unranked last",
+          "[reports][sweep][rank]") {
+  SweepReportOptions options;
+  options.rank_metric = "rmse";
+  SweepReportInput input = synthetic_sweep();
+  // The worst configuration by fit (P=1 Q=0 hidden=4, base 50) gets one trial without a number.
+  for (auto& trial : input.trials) {
+    if (trial.configuration == "P=1 Q=0 hidden=4") {
+      trial.metrics["5"]["depth"].rmse = std::nan("");
+      break;
+    }
+  }
+  const auto summaries = summarize_configurations(input, options);
+  REQUIRE(summaries.size() == 8);
+  // RMSE falls as fit rises: the order of the fit ranking, lowest RMSE first.
+  CHECK(summaries.front().configuration == "P=2 Q=1 hidden=8");
+  for (std::size_t i = 0; i + 1 < 7; ++i) {
+    CHECK(summaries[i].rank == static_cast<int>(i + 1));
+    CHECK(summaries[i].score < summaries[i + 1].score);
+  }
+  CHECK(summaries.back().configuration == "P=1 Q=0 hidden=4");
+  CHECK(summaries.back().rank == 0);
+  CHECK(std::isnan(summaries.back().score));
+  const Table& t = first<Table>(section(build_sweep_report(input, options), "Architectures"));
+  CHECK(t.rows[7].back().text == "\u2014");
+  CHECK_FALSE(t.rows[7].back().value.has_value());
+}
