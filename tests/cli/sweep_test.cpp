@@ -881,7 +881,7 @@ test = ["approach"]
   for (std::size_t row = 1; row < table.size(); ++row) {
     std::string label = table[row][0];
     if (const auto dagger = label.find(" \u2020"); dagger != std::string::npos)
-      label.erase(dagger);  // flagged: a naive baseline beats it
+      label.erase(dagger);                 // flagged: a naive baseline beats it
     if (!ranks.contains(label)) continue;  // a baseline
     INFO(label);
     CHECK(table[row].back() == std::to_string(ranks[label]));

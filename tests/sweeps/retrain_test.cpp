@@ -136,3 +136,77 @@ TEST_CASE("warm start refuses a model of another architecture, naming both", "[s
     CHECK(m.find(an::layers_text(b.spec)) != std::string::npos);
   }
 }
+
+namespace {
+
+// A finished parent sweep over hidden = 2, 4, 8 ranked by `metric`, one done trial per
+// configuration (and seed) whose rank value is `values[i]`.
+struct Parent {
+  sw::SweepRecord record;
+  std::vector<sw::TrialRecord> trials;
+};
+
+Parent parent_sweep(const std::string& metric, const std::vector<double>& values,
+                    const std::vector<std::uint64_t>& seeds = {1}) {
+  Parent p;
+  std::string seed_list;
+  for (auto s : seeds) seed_list += (seed_list.empty() ? "" : ", ") + std::to_string(s);
+  p.record.id = "parent";
+  p.record.spec_path = "parent.toml";
+  p.record.spec_text =
+      "name = \"p\"\n[data]\nmissions = [\"a\", \"b\"]\nrate = 10\n"
+      "[grid]\nhidden = [\"2\", \"4\", \"8\"]\n[cv]\nseeds = [" +
+      seed_list + "]\n[report]\nrank_by = { metric = \"" + metric + "\" }\n";
+  const sw::SweepSpec spec = sw::stored_spec(p.record);
+  const auto configs = spec.configurations();
+  for (std::size_t c = 0; c < configs.size(); ++c) {
+    for (std::size_t s = 0; s < seeds.size(); ++s) {
+      auto given = configs[c];
+      given["seed"] = std::to_string(seeds[s]);
+      sw::TrialRecord t;
+      t.key = "k" + std::to_string(c) + "-" + std::to_string(seeds[s]);
+      t.state = sw::TrialState::Done;
+      t.configuration = nlohmann::json(an::resolve_train_options(given));
+      t.seed = seeds[s];
+      const double v = values[c] + static_cast<double>(s);
+      t.result = {{"metrics", {{"inf", {{"y", {{metric, v}}}}}}}};
+      p.trials.push_back(t);
+    }
+  }
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("retrain chooses the configurations sweep results ranks first, by the metric's direction",
+          "[sweeps][retrain][rank]") {
+  // fit_pct is higher-better: hidden=4 (70), then hidden=8 (60).
+  Parent p = parent_sweep("fit_pct", {50.0, 70.0, 60.0});
+  CHECK(sw::retrain_spec(p.record, p.trials, {"c", "d"}, 2).retrain_configurations ==
+        std::vector<int>{2, 3});
+  // nrmse is lower-better: hidden=2 (0.5), then hidden=8 (0.6).
+  p = parent_sweep("nrmse", {0.5, 0.7, 0.6});
+  CHECK(sw::retrain_spec(p.record, p.trials, {"c", "d"}, 2).retrain_configurations ==
+        std::vector<int>{1, 3});
+  // A tie keeps the grid's order, as the ranking lists it.
+  p = parent_sweep("nrmse", {0.7, 0.5, 0.5});
+  CHECK(sw::retrain_spec(p.record, p.trials, {"c", "d"}, 3).retrain_configurations ==
+        std::vector<int>{2, 3, 1});
+}
+
+TEST_CASE("a retrain trial starts from the parent's best trial of its configuration and seed",
+          "[sweeps][retrain][rank]") {
+  // Two seeds: seed 2's trial scores 1 more than seed 1's. Under fit_pct (higher-better) a seed
+  // missing from the retrain falls back to the best trial of its configuration: seed 2's.
+  const Parent p = parent_sweep("fit_pct", {50.0, 70.0, 60.0}, {1, 2});
+  const sw::SweepSpec parent_spec = sw::stored_spec(p.record);
+  sw::SweepSpec spec = sw::retrain_spec(p.record, p.trials, {"c", "d"}, 1);
+  spec.seeds = {1, 3};
+  const sw::InitTrials init = sw::warm_start_trials(spec, parent_spec, p.trials);
+  CHECK(init.at({0, 1}) == "k1-1");  // the same seed
+  CHECK(init.at({0, 3}) == "k1-2");  // no seed 3: the better of seeds 1 and 2
+  const Parent q = parent_sweep("nrmse", {0.5, 0.7, 0.6}, {1, 2});
+  spec = sw::retrain_spec(q.record, q.trials, {"c", "d"}, 1);
+  spec.seeds = {3};
+  CHECK(sw::warm_start_trials(spec, sw::stored_spec(q.record), q.trials).at({0, 3}) == "k0-1");
+}
