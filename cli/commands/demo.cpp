@@ -280,9 +280,14 @@ class Demo {
     std::cout << "  positions are read 5 s ahead and rates in free run: heading and depth "
                  "integrate the rates, so their free run drifts without bound "
                  "(docs/evaluation.md)\n";
+    // The sweep's best configuration(s), as sweep results ranks them (sweeps/rank.hpp): its
+    // heading, the column titles and every row of rank 1 (a tie shares it).
     std::ifstream results(out_ / "logs" / "sweep_results.out", std::ios::binary);
-    std::string line;
-    for (int i = 0; i < 3 && std::getline(results, line); ++i) std::cout << "  " << line << '\n';
+    bool rows = false;
+    for (std::string line; std::getline(results, line);) {
+      if (!rows || line.rfind("   1  ", 0) == 0) std::cout << "  " << line << '\n';
+      rows = rows || line.rfind("rank ", 0) == 0;
+    }
     std::cout << "  files: " << (out_ / "sysid.model").string() << ", predictions_h*.csv, "
               << (out_ / "sweep_trials.csv").string() << "; reports in "
               << (out_ / "report_model").string() << "/ and " << (out_ / "report_sweep").string()
