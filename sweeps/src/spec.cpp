@@ -229,10 +229,11 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
         if (same != canonical.end()) {
           const std::string& first =
               axis.values[static_cast<std::size_t>(same - canonical.begin())];
-          r.fail(&item, where,
-                 first == v ? "the value '" + v + "' is listed twice"
-                            : "the value '" + v + "' is the value '" + first +
-                                  "' listed twice (train reads both as " + c + ")");
+          std::string what = "the value '" + v + "' is ";
+          if (first != v) what.append("the value '").append(first).append("' ");
+          what += "listed twice";
+          if (first != v) what.append(" (train reads both as ").append(c).append(")");
+          r.fail(&item, where, what);
         }
         axis.values.push_back(v);
         canonical.push_back(c);

@@ -36,6 +36,7 @@ TrialState parse_trial_state(std::string_view text);
 std::string_view to_string(SweepState state);
 SweepState parse_sweep_state(std::string_view text);
 
+// NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
 struct SweepRecord {
   std::string id;
   std::string name;
