@@ -141,6 +141,7 @@ namespace {
 
 // A finished parent sweep over hidden = 2, 4, 8 ranked by `metric`, one done trial per
 // configuration (and seed) whose rank value is `values[i]`.
+// NOLINTNEXTLINE(bugprone-exception-escape): false positive for any struct with a json member
 struct Parent {
   sw::SweepRecord record;
   std::vector<sw::TrialRecord> trials;
