@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "anemone/schema/error.hpp"
+#include "anemone/schema/numbers.hpp"
 
 namespace anemone::logger {
 namespace {
@@ -54,12 +55,6 @@ constexpr std::array<bool, 256> make_plain() {
   return t;
 }
 constexpr std::array<bool, 256> kPlain = make_plain();
-
-std::string_view trim_blanks(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
 
 }  // namespace
 

@@ -22,14 +22,6 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 bool is_digit(char c) { return c >= '0' && c <= '9'; }
 
-std::string_view trim_field(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) {
-    s.remove_suffix(1);
-  }
-  return s;
-}
-
 std::string seconds_text(std::int64_t ns) {
   return format_fixed(static_cast<double>(ns) * 1e-9, 3);
 }
@@ -153,7 +145,7 @@ class StreamParser {
       return true;
     }
     return fail(reader, col,
-                std::string(trim_field(field).empty() ? "empty time field" : "bad time") +
+                std::string(trim_blanks(field).empty() ? "empty time field" : "bad time") +
                     ": expected a time in " + std::string(to_string(unit)) +
                     (unit == TimeUnit::Nanoseconds ? " (an integer)" : "") + ", found " +
                     quote_for_message(field));
@@ -190,7 +182,7 @@ class StreamParser {
     row_non_finite_ = 0;
     for (std::size_t i = 0; i < value_cols_.size(); ++i) {
       std::string_view field = reader.fields()[value_cols_[i]];
-      if (trim_field(field).empty()) {  // no reading of this channel in this row
+      if (trim_blanks(field).empty()) {  // no reading of this channel in this row
         row_[i] = kNaN;
         ++row_no_reading_;
         continue;
@@ -432,7 +424,7 @@ bool natural_less(std::string_view a, std::string_view b) {
 }
 
 std::optional<std::int64_t> parse_time_ns(std::string_view field, TimeUnit unit) {
-  std::string_view s = trim_field(field);
+  std::string_view s = trim_blanks(field);
   if (s.empty()) return std::nullopt;
   const std::int64_t factor = ns_per_unit(unit);
   std::size_t i = 0;

@@ -20,6 +20,10 @@ std::string format_fixed(double value, int digits);
 
 std::string format_int(std::int64_t value);
 
+// `text` without the blanks (spaces, tabs) around it and the carriage returns after it: a field
+// of a hand-edited file as its reader means it.
+std::string_view trim_blanks(std::string_view text);
+
 // Parses a whole field (surrounding blanks allowed) as a double, accepting "nan", "inf",
 // "-inf", "infinity" in any case; nullopt for anything else, including an empty field.
 std::optional<double> parse_double(std::string_view text);
