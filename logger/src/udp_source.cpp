@@ -13,16 +13,11 @@
 #include <cerrno>
 #include <cstring>
 
+#include "anemone/schema/clock.hpp"
 #include "anemone/schema/numbers.hpp"
 
 namespace anemone::logger {
 namespace {
-
-std::int64_t realtime_ns() {
-  timespec ts{};
-  ::clock_gettime(CLOCK_REALTIME, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
 
 std::string sockaddr_text(const sockaddr_storage& addr, std::uint16_t& port) {
   char host[INET6_ADDRSTRLEN] = {};
@@ -157,7 +152,7 @@ ReadStatus UdpSource::read(SampleSink& sink) {
         recv_ns = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
       }
     }
-    if (recv_ns == 0) recv_ns = realtime_ns();
+    if (recv_ns == 0) recv_ns = unix_now_ns();
     SourceCounters& counters = decoder_.counters();
     ++counters.datagrams;
     if (static_cast<std::size_t>(n) > buffer_.size() || (msg.msg_flags & MSG_TRUNC)) {
@@ -183,7 +178,7 @@ ReadStatus LineStreamSource::read(SampleSink& sink) {
     if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) return ReadStatus::Open;
     throw Error("reading " + name_ + ": " + std::strerror(errno));
   }
-  const std::int64_t recv_ns = realtime_ns();
+  const std::int64_t recv_ns = unix_now_ns();
   auto on_line = [&](std::string_view line) { decoder_.decode_line(line, recv_ns, sink); };
   if (n == 0) {
     splitter_.finish(on_line);
@@ -229,7 +224,7 @@ ReadStatus NmeaSource::read(SampleSink& sink) {
     if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) return ReadStatus::Open;
     throw Error(path_.string() + ": reading NMEA input: " + std::strerror(errno));
   }
-  const std::int64_t recv_ns = realtime_ns();
+  const std::int64_t recv_ns = unix_now_ns();
   auto on_line = [&](std::string_view line) { decoder_.decode_line(line, recv_ns, sink); };
   if (n == 0) {
     // A regular file has ended. A serial device returns 0 only when it went away (hang-up).
