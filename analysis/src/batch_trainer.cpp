@@ -58,7 +58,7 @@ std::string_view to_string(TrainStatus status) {
   return "unknown";
 }
 
-void TrainOptions::Validate() const {
+void TrainOptions::validate() const {
   auto fail = [](const std::string& what) { throw Error("invalid training option: " + what); };
   if (epochs < 1) fail("epochs must be >= 1 (got " + std::to_string(epochs) + ")");
   if (!(lr > 0.0) || !std::isfinite(lr)) fail("lr must be a positive finite number");
@@ -507,7 +507,7 @@ struct AdamEpoch {
 TrainSummary train_batch(DynamicNetwork& network, const std::vector<Sequence>& data,
                          const TrainOptions& options, TrainerState& state,
                          const EpochCallback& on_epoch) {
-  options.Validate();
+  options.validate();
   check_shapes(network, data);
   if (options.cv_folds == TrainOptions::kCvAuto) {
     TrainOptions resolved = options;

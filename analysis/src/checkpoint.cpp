@@ -487,7 +487,7 @@ Checkpoint checkpoint_from_bytes(const std::string& content, const std::string& 
     throw Error(name + ": cannot decode the checkpoint: " + e.what());
   }
   try {
-    c.spec.Validate();
+    c.spec.validate();
     // From the spec alone: a damaged size (a layer of millions of neurons under a rewritten hash)
     // is refused before anything would allocate it.
     const Index needed = c.spec.parameter_count();

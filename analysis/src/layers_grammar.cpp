@@ -96,7 +96,7 @@ NetworkSpec parse_layers(const std::string& text, int inputs,
                 "): it needs one neuron per output");
   }
   try {
-    spec.Validate();
+    spec.validate();
   } catch (const Error& e) {
     throw Error(std::string("--layers: ") + e.what());
   }

@@ -35,7 +35,7 @@ InputLayer parse_input_layer(std::string_view text) {
   throw Error("unknown input layer '" + std::string(text) + "' (expected pass or dynamic)");
 }
 
-void NetworkSpec::Validate() const {
+void NetworkSpec::validate() const {
   if (inputs < 1)
     throw Error("network needs at least one input (got " + std::to_string(inputs) + ")");
   if (layers.empty()) throw Error("network needs at least one layer (the output layer)");
@@ -73,7 +73,7 @@ NetworkSpec make_network_spec(const ArchitectureOptions& o) {
   for (int n : o.hidden)
     spec.layers.push_back(LayerSpec{n, o.P, o.Q, Activation::Tanh, o.bias, false});
   spec.layers.push_back(LayerSpec{o.outputs, o.P, o.Q, o.output_activation, o.bias, false});
-  spec.Validate();
+  spec.validate();
   return spec;
 }
 
@@ -182,7 +182,7 @@ Index NetworkSpec::parameter_count() const {
 }
 
 DynamicNetwork::DynamicNetwork(NetworkSpec spec) : spec_(std::move(spec)) {
-  spec_.Validate();
+  spec_.validate();
   std::vector<LayerSpec> all = spec_.layers;
   all.insert(all.end(), spec_.bypass.begin(), spec_.bypass.end());
   int m = spec_.inputs;

@@ -42,7 +42,7 @@ void fit_columns(const std::vector<Matrix>& parts, const std::vector<ChannelInfo
 
 }  // namespace
 
-Normalization Normalization::Fit(const std::vector<Matrix>& inputs,
+Normalization Normalization::fit(const std::vector<Matrix>& inputs,
                                  const std::vector<Matrix>& outputs,
                                  std::vector<ChannelInfo> input_channels,
                                  std::vector<ChannelInfo> output_channels) {

@@ -19,7 +19,7 @@ OnlineVariant parse_online_variant(std::string_view text) {
               "' (expected truncated or recursive)");
 }
 
-void OnlineOptions::Validate() const {
+void OnlineOptions::validate() const {
   if (!(eta >= 0.0) || !std::isfinite(eta))
     throw Error("invalid online option: eta must be a finite number >= 0");
 }
@@ -44,7 +44,7 @@ struct OnlineTrainer::LayerState {
 
 OnlineTrainer::OnlineTrainer(DynamicNetwork& network, OnlineOptions options)
     : network_(network), options_(options) {
-  options_.Validate();
+  options_.validate();
   reset();
 }
 

@@ -659,7 +659,7 @@ TrainJob make_train_job(const TrainOptionValues& given) {
   job.trainer = parse_trainer_kind(v.at("trainer"));
   job.online.eta = num("online-lr");
   job.online.variant = parse_online_variant(v.at("online-variant"));
-  job.online.Validate();
+  job.online.validate();
   auto& o = job.options;
   o.optimizer = parse_optimizer(v.at("optimizer"));
   o.lr = num("lr");
@@ -722,7 +722,7 @@ TrainJob make_train_job(const TrainOptionValues& given) {
         "--init linear needs the batch trainer (the online trainer starts with "
         "--init random)");
   }
-  o.Validate();
+  o.validate();
   const TrainOptionValues chosen = with_recipe(given);
   job.grow_budget = job.trainer == TrainerKind::Batch && o.optimizer == OptimizerKind::Adam &&
                     !chosen.contains("epochs") && !chosen.contains("patience") &&
@@ -790,10 +790,10 @@ ModelFile new_model(const TrainJob& job, const SequenceSet& data,
   } else {
     model.options.horizon = 0;
   }
-  model.options.Validate();
+  model.options.validate();
   model.spec = network_spec(job);
   model.normalization =
-      Normalization::Fit(data.inputs, data.outputs, data.input_channels, data.output_channels);
+      Normalization::fit(data.inputs, data.outputs, data.input_channels, data.output_channels);
   if (job.grow_budget) {
     // Long data: the budget in optimizer steps (kLongDataStepsPerEpoch).
     const auto windows = static_cast<Index>(
@@ -883,7 +883,7 @@ ModelFile resume_model(ModelFile checkpoint, const std::vector<std::string>& dat
   check_same_options(checkpoint, given);
   checkpoint.options.epochs = epochs;  // a resumed run may be extended
   checkpoint.options.threads = threads;
-  checkpoint.options.Validate();
+  checkpoint.options.validate();
   return checkpoint;
 }
 
@@ -1193,7 +1193,7 @@ RecipeChoice choose_recipe(const TrainOptionValues& given, const SequenceSet& da
               : std::vector<std::string>{"linear", "layers"};
   const auto start = std::chrono::steady_clock::now();
   const Vector sd =
-      Normalization::Fit(data.inputs, data.outputs, data.input_channels, data.output_channels)
+      Normalization::fit(data.inputs, data.outputs, data.input_channels, data.output_channels)
           .output_std;
   for (const auto& c : data.output_channels) choice.output_names.push_back(c.name);
   // The baselines are not part of the score: every fold model shares one fit of them.

@@ -65,7 +65,7 @@ void bench_train(Context& ctx, const BenchTrainArgs& a) {
   options.patience = 0;
   options.seed = a.seed;
   options.threads = a.threads;
-  options.Validate();
+  options.validate();
   const int threads = a.threads > 0
                           ? a.threads
                           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));

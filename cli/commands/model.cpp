@@ -629,7 +629,7 @@ void run_eval(const Context& ctx, const EvalArgs& a) {
   an::OnlineOptions online;
   online.eta = a.online_lr;
   online.variant = an::parse_online_variant(a.online_variant);
-  online.Validate();
+  online.validate();
   const an::EvalMode mode = an::parse_eval_mode(a.mode);
   // Each member's output once: the ensemble is their mean (as model_output averages them), and
   // with several members each one is also evaluated alone, for the spread.

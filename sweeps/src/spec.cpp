@@ -394,7 +394,7 @@ void check_trainable(const Reader& r, const toml::table& root, const toml::table
   auto refused = [&](const an::TrainOptionValues& config) -> std::string {
     try {
       an::TrainJob job = an::make_train_job(config);
-      job.options.Validate();
+      job.options.validate();
       if (!(job.dataset.rate_hz > 0)) return "the grid rate must be > 0 Hz";
     } catch (const Error& e) {
       return e.what();

@@ -242,10 +242,10 @@ TEST_CASE("a cross-validation fold validates on its block of the data", "[analys
   CHECK(first(two.validation[1]) == std::pair<double, double>{1, 0});
   CHECK(two.validation[1].inputs.rows() == 150);
   o.val_fold = 4;
-  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("val_fold"));
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("val_fold"));
   o = TrainOptions{};
   o.cv_folds = 1;
-  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("cv_folds"));
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("cv_folds"));
 }
 
 TEST_CASE("cross-validated stopping trains the epoch count its folds agree on, on all the data",
@@ -562,18 +562,18 @@ TEST_CASE("weight decay shrinks the layers' input weights after each Adam step a
 TEST_CASE("invalid training options are refused with the option's name", "[analysis][batch]") {
   TrainOptions o;
   o.warmup = o.window;
-  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("warmup"));
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("warmup"));
   o = TrainOptions{};
   o.lr = -1.0;
-  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("lr"));
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("lr"));
   o = TrainOptions{};
   o.val_fraction = 1.0;
-  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("val_fraction"));
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("val_fraction"));
   o = TrainOptions{};
   o.weight_decay = -0.1;
-  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("weight_decay"));
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("weight_decay"));
   o.weight_decay = 1.0 / o.lr;  // a factor of 0: every weight gone after one step
-  CHECK_THROWS_WITH(o.Validate(), Catch::Contains("weight_decay"));
+  CHECK_THROWS_WITH(o.validate(), Catch::Contains("weight_decay"));
   CHECK_THROWS_AS(parse_optimizer("sgd"), anemone::Error);
   DynamicNetwork net = small_network();
   std::vector<Sequence> wrong(1);
@@ -591,7 +591,7 @@ TEST_CASE("normalization maps training data to zero mean and unit spread and bac
   std::vector<Matrix> outputs = {Matrix(3, 1), Matrix(2, 1)};
   outputs[0] << 1000.0, 1001.0, 1002.0;
   outputs[1] << 1003.0, 1004.0;
-  const Normalization n = Normalization::Fit(
+  const Normalization n = Normalization::fit(
       inputs, outputs, {{"u", "N", false}, {"c", "N", false}}, {{"heading", "deg", true}});
   CHECK(n.input_mean[0] == 3.0);
   CHECK(n.input_std[0] == Approx(std::sqrt(2.0)).epsilon(1e-15));
@@ -602,7 +602,7 @@ TEST_CASE("normalization maps training data to zero mean and unit spread and bac
   CHECK((n.denormalize_outputs(z) - outputs[0]).cwiseAbs().maxCoeff() <= 1e-12);
   CHECK(n.output_channels[0].is_angle);
   std::vector<Matrix> bad = {Matrix::Constant(2, 1, std::numeric_limits<double>::infinity())};
-  CHECK_THROWS_WITH(Normalization::Fit(inputs, bad, {}, {{"depth", "m", false}}),
+  CHECK_THROWS_WITH(Normalization::fit(inputs, bad, {}, {{"depth", "m", false}}),
                     Catch::Contains("depth"));
 }
 

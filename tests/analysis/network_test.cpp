@@ -213,13 +213,13 @@ TEST_CASE("invalid architectures are refused with a message naming the layer",
           "[analysis][network]") {
   NetworkSpec spec;
   spec.inputs = 3;
-  CHECK_THROWS_WITH(spec.Validate(), Catch::Contains("at least one layer"));
+  CHECK_THROWS_WITH(spec.validate(), Catch::Contains("at least one layer"));
   spec.layers = {LayerSpec{2, 1, 1, Activation::Tanh, true, true}};
-  CHECK_THROWS_WITH(spec.Validate(), Catch::Contains("layer 0") && Catch::Contains("single-input"));
+  CHECK_THROWS_WITH(spec.validate(), Catch::Contains("layer 0") && Catch::Contains("single-input"));
   spec.layers = {LayerSpec{2, -1, 1, Activation::Tanh, true, false}};
-  CHECK_THROWS_WITH(spec.Validate(), Catch::Contains("orders must be from 0 to 100"));
+  CHECK_THROWS_WITH(spec.validate(), Catch::Contains("orders must be from 0 to 100"));
   spec.layers = {LayerSpec{2, kMaxFilterOrder + 1, 1, Activation::Tanh, true, false}};
-  CHECK_THROWS_WITH(spec.Validate(), Catch::Contains("(got P=101, Q=1)"));
+  CHECK_THROWS_WITH(spec.validate(), Catch::Contains("(got P=101, Q=1)"));
   CHECK_THROWS_AS(parse_activation("relu"), anemone::Error);
   CHECK(parse_input_layer("dynamic") == InputLayer::Dynamic);
 }

@@ -148,7 +148,7 @@ TEST_CASE("both online variants reduce the simulation error of a simulated syste
 }
 
 TEST_CASE("online options are validated", "[analysis][online]") {
-  CHECK_THROWS_AS(OnlineOptions({OnlineVariant::Recursive, -1.0}).Validate(), anemone::Error);
+  CHECK_THROWS_AS(OnlineOptions({OnlineVariant::Recursive, -1.0}).validate(), anemone::Error);
   CHECK_THROWS_AS(parse_online_variant("exact"), anemone::Error);
   CHECK(parse_online_variant("truncated") == OnlineVariant::Truncated);
 }

@@ -158,7 +158,7 @@ struct TrainOptions {
   LbfgsOptions lbfgs;
 
   // Throws anemone::Error naming the first invalid option and the accepted range.
-  void Validate() const;
+  void validate() const;
   // The loss the trainer minimizes (and validates with).
   LossSpec loss() const { return {warmup, horizon, horizon > 0 ? anchor_stride : 0}; }
 };

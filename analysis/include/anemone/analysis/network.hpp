@@ -31,7 +31,7 @@
 //
 // Threading: a DynamicNetwork is immutable during simulate()/loss_and_gradient(), which are
 // const and may run concurrently on one network, each caller with its own Workspace and state.
-// Errors: Validate() and set_* throw anemone::Error for bad specifications or shapes a user can
+// Errors: validate() and set_* throw anemone::Error for bad specifications or shapes a user can
 // cause; mismatched shapes in the numeric calls are programmer errors (assert).
 
 #include <complex>
@@ -94,7 +94,7 @@ struct NetworkSpec {
   int outputs() const { return layers.empty() ? 0 : layers.back().neurons; }
   // Throws anemone::Error explaining the first problem: no layers, a count < 1, negative P or Q,
   // a single_input layer whose size differs from its inputs, a bypass whose output size differs.
-  void Validate() const;
+  void validate() const;
   // The length of the parameter vector (layout above) of a valid spec, computed without
   // allocating anything (saturating at the largest Index instead of overflowing), so that a
   // damaged size can be refused before a network is built from it.
@@ -216,7 +216,7 @@ struct Layer {
 class DynamicNetwork {
  public:
   // Zero parameters except g = 1 and b_0 = 1; call initialize() or set_parameters().
-  // Throws Error when spec.Validate() does.
+  // Throws Error when spec.validate() does.
   explicit DynamicNetwork(NetworkSpec spec);
 
   const NetworkSpec& spec() const { return spec_; }

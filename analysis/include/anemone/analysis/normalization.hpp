@@ -30,7 +30,7 @@ struct Normalization {
   // sequences (samples x channels each). A channel whose standard deviation is below
   // 1e-12 * max(1, |mean|) (constant in the training data) gets std = 1, so that it maps to a
   // finite value. Non-finite values are an error (anemone::Error names the channel).
-  static Normalization Fit(const std::vector<Matrix>& inputs, const std::vector<Matrix>& outputs,
+  static Normalization fit(const std::vector<Matrix>& inputs, const std::vector<Matrix>& outputs,
                            std::vector<ChannelInfo> input_channels = {},
                            std::vector<ChannelInfo> output_channels = {});
 

@@ -49,7 +49,7 @@ struct OnlineOptions {
   OnlineVariant variant = OnlineVariant::Recursive;
   double eta = 1e-3;  // learning rate of eq. 10 (per sample, on normalized data)
   // Throws anemone::Error naming the invalid option.
-  void Validate() const;
+  void validate() const;
 };
 
 class OnlineTrainer {
