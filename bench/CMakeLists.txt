@@ -1,6 +1,14 @@
 # Benchmarks (Google Benchmark). Results and how to reproduce them: bench/RESULTS.md.
 find_package(benchmark REQUIRED)
 file(GLOB bench_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp")
+# The report benchmark draws figures (anemone::reports, so Qt); the training benchmark measures
+# its peak against x86 FMA instructions (AVX-512, AVX2).
+if(NOT ANEMONE_WITH_QT)
+  list(REMOVE_ITEM bench_sources "${CMAKE_CURRENT_SOURCE_DIR}/report_bench.cpp")
+endif()
+if(NOT ANEMONE_X86_64)
+  list(REMOVE_ITEM bench_sources "${CMAKE_CURRENT_SOURCE_DIR}/train_bench.cpp")
+endif()
 foreach(source IN LISTS bench_sources)
   get_filename_component(name "${source}" NAME_WE)
   add_executable(${name} "${source}")
@@ -10,7 +18,6 @@ foreach(source IN LISTS bench_sources)
   anemone_warnings(${name})
 endforeach()
 
-# The report benchmark draws figures: it alone needs anemone::reports (and so Qt).
 if(TARGET report_bench)
   target_link_libraries(report_bench PRIVATE anemone::reports)
 endif()

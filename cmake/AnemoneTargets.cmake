@@ -6,11 +6,16 @@ function(anemone_warnings target)
   target_compile_features(${target} PUBLIC cxx_std_20)
 endfunction()
 
-# anemone_library(NAME PUBLIC deps... PRIVATE deps...): one library per folder, sources in src/,
-# public headers in include/anemone/NAME/, with the alias anemone::NAME.
+# anemone_library(NAME [EXCLUDE files...] PUBLIC deps... PRIVATE deps...): one library per
+# folder, sources in src/ (but the EXCLUDE files, named relative to src/: the parts of an optional
+# feature that is off, or of another architecture), public headers in include/anemone/NAME/,
+# with the alias anemone::NAME.
 function(anemone_library name)
-  cmake_parse_arguments(ARG "" "" "PUBLIC;PRIVATE" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "EXCLUDE;PUBLIC;PRIVATE" ${ARGN})
   file(GLOB_RECURSE sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp")
+  foreach(excluded IN LISTS ARG_EXCLUDE)
+    list(REMOVE_ITEM sources "${CMAKE_CURRENT_SOURCE_DIR}/src/${excluded}")
+  endforeach()
   if(NOT sources)
     # A folder whose library has no sources yet: headers only.
     add_library(anemone_${name} INTERFACE)

@@ -19,6 +19,17 @@
 
 namespace anemone::analysis::detail {
 
+// One step of a spin-wait: tells the CPU that this thread waits, so that it yields the core's
+// resources to its sibling hyperthread and leaves the loop without a memory-order mis-speculation
+// (x86 `pause`, arm64 `yield`). Elsewhere a plain poll.
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#elif defined(__aarch64__)
+  asm volatile("yield");
+#endif
+}
+
 // `workers` - 1 threads that live as long as the pool. A training's batches take a millisecond
 // or less, so both waits spin (up to kSpin) before they sleep: waking a sleeping thread costs
 // tens to hundreds of microseconds on a virtual machine whose idle vCPU has halted; with waits
@@ -89,7 +100,7 @@ class WorkerPool {
     for (;;) {
       for (int i = 0; i < 64; ++i) {
         if (ready()) return true;
-        __builtin_ia32_pause();
+        cpu_relax();
       }
       if (std::chrono::steady_clock::now() >= until) return ready();
     }

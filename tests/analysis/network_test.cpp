@@ -275,7 +275,11 @@ TEST_CASE("ANEMONE_SIMD=generic selects the portable kernels, otherwise the CPU 
   if (forced && std::string(forced) == "generic") {
     REQUIRE(kernel_build() == "generic");
   } else {
+#if defined(__x86_64__)
     REQUIRE(kernel_build() == (__builtin_cpu_supports("avx512f") ? "avx512" : "generic"));
+#else
+    REQUIRE(kernel_build() == "generic");  // the AVX-512 build exists only on x86-64
+#endif
   }
 }
 

@@ -19,6 +19,8 @@
 // ANEMONE_SIMD is not set to "generic"; the choice is made once per process, so every thread and
 // call of a process computes alike. The two builds round differently (FMA contraction), so a
 // seed reproduces bit for bit on one machine and build, as the determinism contract states.
+// The AVX-512 build exists only on x86-64 (analysis/CMakeLists.txt defines
+// ANEMONE_AVX512_KERNELS there); elsewhere (arm64) the generic build is the only one.
 
 #include <cstddef>
 
@@ -77,11 +79,13 @@ struct BackwardBuffers {
   double* scratch;
 };
 
+#if ANEMONE_AVX512_KERNELS
 namespace avx512 {
 void forward(const LayerParams& p, std::ptrdiff_t T, const ForwardBuffers& b);
 void backward(const LayerParams& p, std::ptrdiff_t T, const BackwardBuffers& b,
               const LayerGradients& grad);
 }  // namespace avx512
+#endif
 
 namespace generic {
 void forward(const LayerParams& p, std::ptrdiff_t T, const ForwardBuffers& b);
@@ -95,24 +99,29 @@ void backward(const LayerParams& p, std::ptrdiff_t T, const BackwardBuffers& b,
 
 constexpr int padded(int n) { return (n + kLanes - 1) / kLanes * kLanes; }
 
-// True when the AVX-512 build runs in this process (CPU support, ANEMONE_SIMD != "generic").
+// True when the AVX-512 build runs in this process (built, CPU support, ANEMONE_SIMD !=
+// "generic"); always false where it is not built.
 bool use_avx512();
 
 inline void forward(const LayerParams& p, std::ptrdiff_t T, const ForwardBuffers& b) {
+#if ANEMONE_AVX512_KERNELS
   if (use_avx512()) {
     avx512::forward(p, T, b);
-  } else {
-    generic::forward(p, T, b);
+    return;
   }
+#endif
+  generic::forward(p, T, b);
 }
 
 inline void backward(const LayerParams& p, std::ptrdiff_t T, const BackwardBuffers& b,
                      const LayerGradients& grad) {
+#if ANEMONE_AVX512_KERNELS
   if (use_avx512()) {
     avx512::backward(p, T, b, grad);
-  } else {
-    generic::backward(p, T, b, grad);
+    return;
   }
+#endif
+  generic::backward(p, T, b, grad);
 }
 
 #endif  // ANEMONE_KERNEL_AVX512
