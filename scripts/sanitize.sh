@@ -30,7 +30,8 @@ configure() {
   shift
   cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_COMPILER=clang++-14 \
     -DCMAKE_CXX_FLAGS_DEBUG="-O1 -gline-tables-only -fno-omit-frame-pointer -D_GLIBCXX_ASSERTIONS" \
-    -DCMAKE_CXX_FLAGS="$*" -DANEMONE_WITH_QT=OFF -DANEMONE_BUILD_BENCH=OFF \
+    -DCMAKE_CXX_FLAGS="$*" -DANEMONE_WITH_QT=OFF -DANEMONE_WITH_MPI=OFF -DANEMONE_BUILD_CLI=OFF \
+    -DANEMONE_BUILD_BENCH=OFF \
     -DANEMONE_TEST_BINARY="$binary" "${extra[@]}" >/dev/null
 }
 

@@ -5,13 +5,22 @@
 find_package(Catch2 2 REQUIRED)
 
 # The anemone binary that tests run as a separate process (run_anemone): this build's, or, in a
-# build without Qt (which has no CLI), the one named by ANEMONE_TEST_BINARY (scripts/sanitize.sh
-# names the normal build's; the child process is then not instrumented, the test process is).
-if(TARGET anemone)
+# build without the CLI (ANEMONE_BUILD_CLI=OFF), the one named by ANEMONE_TEST_BINARY
+# (scripts/sanitize.sh names the normal build's; the child process is then not instrumented, the
+# test process is).
+if(TARGET anemone AND CMAKE_CROSSCOMPILING_EMULATOR)
+  # A cross build (scripts/cross-check.sh): the tests exec the binary themselves, so through a
+  # script that runs it under the emulator (the host runs the script; no binfmt needed).
+  list(JOIN CMAKE_CROSSCOMPILING_EMULATOR " " emulator)
+  set(anemone_binary "${CMAKE_CURRENT_BINARY_DIR}/anemone-emulated")
+  file(GENERATE OUTPUT "${anemone_binary}"
+       CONTENT "#!/bin/sh\nexec ${emulator} \"$<TARGET_FILE:anemone>\" \"$@\"\n"
+       FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE)
+elseif(TARGET anemone)
   set(anemone_binary "$<TARGET_FILE:anemone>")
 else()
   set(ANEMONE_TEST_BINARY "${PROJECT_SOURCE_DIR}/build/cli/anemone"
-      CACHE FILEPATH "The anemone binary the tests run in a build without Qt")
+      CACHE FILEPATH "The anemone binary the tests run in a build without the CLI")
   set(anemone_binary "${ANEMONE_TEST_BINARY}")
 endif()
 
@@ -52,10 +61,15 @@ if(TARGET anemone)
   add_dependencies(anemone_data_test_support anemone)
 endif()
 
-# anemone_test_suite(FOLDER LIBS...): builds tests/FOLDER into anemone_FOLDER_tests (and
-# anemone_FOLDER_data_tests) and registers every TEST_CASE with CTest.
+# anemone_test_suite(FOLDER LIBS... [EXCLUDE files...]): builds tests/FOLDER (but the EXCLUDE
+# files, named relative to it) into anemone_FOLDER_tests (and anemone_FOLDER_data_tests) and
+# registers every TEST_CASE with CTest.
 function(anemone_test_suite folder)
+  cmake_parse_arguments(ARG "" "" "EXCLUDE" ${ARGN})
   file(GLOB all CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp")
+  foreach(excluded IN LISTS ARG_EXCLUDE)
+    list(REMOVE_ITEM all "${CMAKE_CURRENT_SOURCE_DIR}/${folder}/${excluded}")
+  endforeach()
   set(plain "")
   set(data "")
   foreach(f IN LISTS all)
@@ -67,7 +81,8 @@ function(anemone_test_suite folder)
   endforeach()
   if(plain)
     add_executable(anemone_${folder}_tests ${plain})
-    target_link_libraries(anemone_${folder}_tests PRIVATE anemone_test_support ${ARGN})
+    target_link_libraries(anemone_${folder}_tests PRIVATE anemone_test_support
+                                                          ${ARG_UNPARSED_ARGUMENTS})
     anemone_warnings(anemone_${folder}_tests)
     # One CTest entry per suite: Catch2 prints each failing case with its expansion. (Catch's
     # test discovery mangles names containing brackets or starting with "--", so it is not used.)
@@ -76,7 +91,8 @@ function(anemone_test_suite folder)
   endif()
   if(data)
     add_executable(anemone_${folder}_data_tests ${data})
-    target_link_libraries(anemone_${folder}_data_tests PRIVATE anemone_data_test_support ${ARGN})
+    target_link_libraries(anemone_${folder}_data_tests PRIVATE anemone_data_test_support
+                                                               ${ARG_UNPARSED_ARGUMENTS})
     anemone_warnings(anemone_${folder}_data_tests)
     add_test(NAME ${folder}_data COMMAND anemone_${folder}_data_tests --durations no)
     set_tests_properties(${folder}_data PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800
@@ -103,24 +119,44 @@ anemone_warnings(anemone_thread_tests)
 
 if(ANEMONE_WITH_QT)
   anemone_test_suite(reports anemone::reports Qt6::Gui)
-  anemone_test_suite(cli anemone::logger nlohmann_json::nlohmann_json)
+endif()
+# The cli suite runs this build's binary. Without Qt it leaves out the files that write reports
+# or plots (the demo's among them), without MPI the MPI job's tests; build_options_test.cpp
+# checks what such a build says instead (and, in the full build, that it does not say it).
+if(TARGET anemone)
+  set(cli_exclude "")
+  if(NOT ANEMONE_WITH_QT)
+    list(APPEND cli_exclude demo_test.cpp hostile_names_test.cpp model_commands_test.cpp
+         report_command_test.cpp sweep_merge_test.cpp sweep_test.cpp)
+  endif()
+  if(NOT ANEMONE_WITH_MPI)
+    list(APPEND cli_exclude sweep_mpi_test.cpp)
+  endif()
+  anemone_test_suite(cli anemone::logger nlohmann_json::nlohmann_json EXCLUDE ${cli_exclude})
+  # On that file alone, so that the suite's other objects are the full build's (ccache hits).
+  set_source_files_properties("${CMAKE_CURRENT_SOURCE_DIR}/cli/build_options_test.cpp"
+                              PROPERTIES COMPILE_DEFINITIONS
+                                         "ANEMONE_WITH_QT=$<BOOL:${ANEMONE_WITH_QT}>;ANEMONE_WITH_MPI=$<BOOL:${ANEMONE_WITH_MPI}>")
 endif()
 
-# The engine's layer kernels have two builds (analysis/src/simd/layer_kernels.hpp); on a CPU with
-# AVX-512 the suites above test that one, so the portable build runs the engine's tests again.
-add_test(NAME analysis_generic_simd
-         COMMAND anemone_analysis_tests "[network],[gradient],[batch],[online],[checkpoint]"
-                 --durations no)
-set_tests_properties(analysis_generic_simd PROPERTIES ENVIRONMENT "ANEMONE_SIMD=generic"
-                                                      TIMEOUT 1800 LABELS analysis)
-add_test(NAME analysis_data_generic_simd COMMAND anemone_analysis_data_tests --durations no)
-set_tests_properties(analysis_data_generic_simd PROPERTIES ENVIRONMENT "ANEMONE_SIMD=generic"
-                                                           SKIP_RETURN_CODE 77 TIMEOUT 1800
-                                                           LABELS "analysis;data")
+# The engine's layer kernels have two builds on x86-64 (analysis/src/simd/layer_kernels.hpp); on
+# a CPU with AVX-512 the suites above test that one, so the portable build runs the engine's
+# tests again. Elsewhere the suites above test the generic build, the only one.
+if(ANEMONE_X86_64)
+  add_test(NAME analysis_generic_simd
+           COMMAND anemone_analysis_tests "[network],[gradient],[batch],[online],[checkpoint]"
+                   --durations no)
+  set_tests_properties(analysis_generic_simd PROPERTIES ENVIRONMENT "ANEMONE_SIMD=generic"
+                                                        TIMEOUT 1800 LABELS analysis)
+  add_test(NAME analysis_data_generic_simd COMMAND anemone_analysis_data_tests --durations no)
+  set_tests_properties(analysis_data_generic_simd PROPERTIES ENVIRONMENT "ANEMONE_SIMD=generic"
+                                                             SKIP_RETURN_CODE 77 TIMEOUT 1800
+                                                             LABELS "analysis;data")
+endif()
 
 # The set-up scripts (tests/scripts/*_test.sh, shell): run with bash, 77 means skipped. Not in a
-# build without Qt (a sanitizer build): they test no compiled code.
-if(ANEMONE_WITH_QT)
+# build without the CLI (a sanitizer build): they test no compiled code.
+if(TARGET anemone)
   file(GLOB script_tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/scripts/*_test.sh")
   foreach(t IN LISTS script_tests)
     get_filename_component(name "${t}" NAME_WE)

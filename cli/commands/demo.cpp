@@ -122,10 +122,15 @@ class Demo {
     // name and imports nothing).
     step("sweep_run", {"sweep", "run", sweep_spec(), "--workers", "2", "--json"});
     step("sweep_results", {"sweep", "results", "--csv", (out_ / "sweep_trials.csv").string()});
-    // Reports: the single model on the approach, and the sweep (docs/reports.md).
+    // Reports: the single model on the approach, and the sweep (docs/reports.md); a build
+    // without Qt (ANEMONE_WITH_QT=0, cli/CMakeLists.txt) has no reports.
+#if ANEMONE_WITH_QT
     step("report_model", {"report", "--model", model, "--mission", "approach", "--horizons",
                           "5,inf", "--out", (out_ / "report_model").string()});
     step("report_sweep", {"report", "--out", (out_ / "report_sweep").string()});
+#else
+    ctx_.log("demo: no reports: not in this build (built without Qt)");
+#endif
     step("missions", {"missions", "--json"});
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -284,9 +289,12 @@ class Demo {
     std::string line;
     for (int i = 0; i < 3 && std::getline(results, line); ++i) std::cout << "  " << line << '\n';
     std::cout << "  files: " << (out_ / "sysid.model").string() << ", predictions_h*.csv, "
-              << (out_ / "sweep_trials.csv").string() << "; reports in "
-              << (out_ / "report_model").string() << "/ and " << (out_ / "report_sweep").string()
-              << "/ (report.html, report.pdf, ...)\n";
+              << (out_ / "sweep_trials.csv").string();
+#if ANEMONE_WITH_QT
+    std::cout << "; reports in " << (out_ / "report_model").string() << "/ and "
+              << (out_ / "report_sweep").string() << "/ (report.html, report.pdf, ...)";
+#endif
+    std::cout << '\n';
   }
 
   nlohmann::json read_json(const std::string& name) const {

@@ -266,8 +266,16 @@ struct ConsoleRun {
 };
 
 // Under mpirun / srun: rank 0 does what run_run does over every rank (sweeps/mpi_runner.hpp);
-// the other ranks serve it and print nothing, so that --json stays one document.
+// the other ranks serve it and print nothing, so that --json stays one document. In a build
+// without MPI (ANEMONE_WITH_MPI=0, cli/CMakeLists.txt) a usage error that says so.
 void run_run_mpi(const Context& ctx, const RunArgs& a, CLI::App& command) {
+#if !ANEMONE_WITH_MPI
+  (void)ctx;
+  (void)a;
+  (void)command;
+  throw CLI::ValidationError(
+      "--mpi", "not in this build (built without MPI; rebuild with -DANEMONE_WITH_MPI=ON)");
+#else
   if (command.count("--workers") > 0) {
     throw CLI::ValidationError("--workers",
                                "does not apply with --mpi: every rank trains one trial "
@@ -328,6 +336,7 @@ void run_run_mpi(const Context& ctx, const RunArgs& a, CLI::App& command) {
               << " failed of " << s.counts.total() << " trials on " << s.ranks
               << " MPI rank(s); see anemone sweep results " << id << '\n';
   }
+#endif
 }
 
 void run_spec(const Context& ctx, const sw::SweepSpec& spec, const RunArgs& a) {
