@@ -34,8 +34,9 @@ TEST_CASE("report and plot say they are not in a build without Qt, and run in on
 #else
   for (const auto* r : {&plot, &report}) {
     CHECK(r->exit_code == 2);  // a usage error, as the CLI's own refusals
-    CHECK(contains(r->err, "not in this build (built without Qt; rebuild with "
-                           "-DANEMONE_WITH_QT=ON)"));
+    CHECK(contains(r->err,
+                   "not in this build (built without Qt; rebuild with "
+                   "-DANEMONE_WITH_QT=ON)"));
     CHECK(r->out.empty());
   }
   CHECK(contains(plot.err, "plot: not in this build"));
@@ -54,8 +55,9 @@ TEST_CASE("sweep run --mpi says it is not in a build without MPI", "[cli][build]
   auto r = run_anemone({"--db", db, "sweep", "run", (dir.path() / "spec.toml").string(), "--mpi"});
   INFO(r.err);
   CHECK(r.exit_code == 2);
-  CHECK(contains(r.err, "--mpi: not in this build (built without MPI; rebuild with "
-                        "-DANEMONE_WITH_MPI=ON)"));
+  CHECK(contains(r.err,
+                 "--mpi: not in this build (built without MPI; rebuild with "
+                 "-DANEMONE_WITH_MPI=ON)"));
   CHECK(r.out.empty());
 }
 #endif
