@@ -367,7 +367,15 @@ NetworkState DynamicNetwork::zero_state() const {
   return state;
 }
 
-std::string_view kernel_build() { return simd::use_avx512() ? "avx512" : "generic"; }
+std::string_view kernel_build() {
+#if defined(__aarch64__)
+  // The generic build alone, which rounds unlike x86-64's (FMA contraction, Eigen's NEON FMA:
+  // docs/RELIABILITY.md, "Portability"), so named apart: a sweep never mixes the two.
+  return "generic-arm64";
+#else
+  return simd::use_avx512() ? "avx512" : "generic";
+#endif
+}
 
 // ---------------------------------------------------------------------------------------------
 // Buffers and packing for the layer kernels (analysis/src/simd/layer_kernels.hpp).

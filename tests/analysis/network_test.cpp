@@ -271,16 +271,17 @@ TEST_CASE("a long free run computed in blocks equals the single-pass run of the 
 
 TEST_CASE("ANEMONE_SIMD=generic selects the portable kernels, otherwise the CPU decides",
           "[analysis][network]") {
+#if defined(__aarch64__)
+  // The generic build alone, named apart from x86-64's: the two round differently.
+  REQUIRE(kernel_build() == "generic-arm64");
+#else
   const char* forced = std::getenv("ANEMONE_SIMD");
   if (forced && std::string(forced) == "generic") {
     REQUIRE(kernel_build() == "generic");
   } else {
-#if defined(__x86_64__)
     REQUIRE(kernel_build() == (__builtin_cpu_supports("avx512f") ? "avx512" : "generic"));
-#else
-    REQUIRE(kernel_build() == "generic");  // the AVX-512 build exists only on x86-64
-#endif
   }
+#endif
 }
 
 TEST_CASE("an empty input gives an empty output and leaves a carried state as it was",
