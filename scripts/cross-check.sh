@@ -73,7 +73,8 @@ case "\$*" in
 esac
 EOF
     chmod +x "$build_dir/launcher.sh"
-    launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER="$PWD/$build_dir/launcher.sh")
+    # (The project's CMakeLists.txt sets the launcher to ANEMONE_CCACHE, ccache's path.)
+    launcher=(-DANEMONE_CCACHE="$PWD/$build_dir/launcher.sh")
   fi
   cmake -S . -B "$build_dir" -G Ninja -DCMAKE_TOOLCHAIN_FILE=cmake/aarch64-linux-gnu.cmake \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" \
@@ -90,7 +91,7 @@ EOF
 
 run_tests() {
   local selection
-  read -r -a selection <<<"${ANEMONE_CROSS_TESTS:--E ^cli$}"
+  read -r -a selection <<<"${ANEMONE_CROSS_TESTS:--E ^cli$|^scripts_}"
   ctest --test-dir "$build_dir" --output-on-failure -j "$jobs" "${selection[@]}"
   # What a build without Qt and MPI says of report, plot and sweep run --mpi.
   qemu-aarch64 -L /usr/aarch64-linux-gnu "$build_dir/tests/anemone_cli_tests" "[build]" \
@@ -150,8 +151,10 @@ def report(name, x, a):
              and "per_second" not in k and "gflops" not in k]
     differing = [d for d in diffs if d[0] > 0]
     worst = max(diffs, default=(0.0, "-"))
+    absolute = max((abs(x[k] - a[k]) for _, k in diffs if x[k] == x[k]), default=0.0)
     print(f"{name}: {len(diffs)} numbers, {len(differing)} differ; largest relative difference "
-          f"{worst[0]:.3g} ({worst[1]})")
+          f"{worst[0]:.3g} ({worst[1]}: {x.get(worst[1], 0):.17g} and {a.get(worst[1], 0):.17g}), "
+          f"largest absolute {absolute:.3g}")
 
 for name in ("train.json", "eval.json", "bench.json"):
     x = numbers(json.load(open(f"{work}/x86/{name}")))
