@@ -293,10 +293,12 @@ class DynamicNetwork {
   Index parameter_count_ = 0;
 };
 
-// Which build of the layer kernels this process runs: "avx512" (the CPU has AVX-512F) or
-// "generic"; the environment variable ANEMONE_SIMD=generic forces the portable one. Fixed for
-// the life of the process. The builds round differently, so a seed reproduces bit for bit
-// within one build.
+// Which build of the layer kernels this process runs: on x86-64 "avx512" (the CPU has AVX-512F)
+// or "generic" (the environment variable ANEMONE_SIMD=generic forces it); on arm64
+// "generic-arm64", which rounds unlike x86-64's generic build (FMA contraction:
+// docs/RELIABILITY.md, "Portability"). Fixed for the life of the process. The builds round
+// differently, so a seed reproduces bit for bit within one build, and a sweep never mixes the
+// results of two (sweeps/store.hpp).
 std::string_view kernel_build();
 
 // Reflection-coefficient parametrization of one denominator, exposed for the trainers and tests:
