@@ -24,6 +24,13 @@ else()
   set(anemone_binary "${ANEMONE_TEST_BINARY}")
 endif()
 
+# A suite's time limit. Under an emulator (a cross build, scripts/cross-check.sh) the suites run
+# 20 to 40 times slower: the analysis suite alone took more than 30 min under qemu-aarch64.
+set(anemone_suite_timeout 1800)
+if(CMAKE_CROSSCOMPILING_EMULATOR)
+  set(anemone_suite_timeout 36000)
+endif()
+
 # Catch2's implementation, shared by both mains. In a sanitizer build (scripts/sanitize.sh) it is
 # compiled without instrumentation and unoptimized: it is the test framework, not code under
 # test, and instrumenting it cost more compile time than any test file.
@@ -87,7 +94,7 @@ function(anemone_test_suite folder)
     # One CTest entry per suite: Catch2 prints each failing case with its expansion. (Catch's
     # test discovery mangles names containing brackets or starting with "--", so it is not used.)
     add_test(NAME ${folder} COMMAND anemone_${folder}_tests --durations no)
-    set_tests_properties(${folder} PROPERTIES TIMEOUT 1800 LABELS ${folder})
+    set_tests_properties(${folder} PROPERTIES TIMEOUT ${anemone_suite_timeout} LABELS ${folder})
   endif()
   if(data)
     add_executable(anemone_${folder}_data_tests ${data})
@@ -95,7 +102,8 @@ function(anemone_test_suite folder)
                                                                ${ARG_UNPARSED_ARGUMENTS})
     anemone_warnings(anemone_${folder}_data_tests)
     add_test(NAME ${folder}_data COMMAND anemone_${folder}_data_tests --durations no)
-    set_tests_properties(${folder}_data PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800
+    set_tests_properties(${folder}_data PROPERTIES SKIP_RETURN_CODE 77
+                                                   TIMEOUT ${anemone_suite_timeout}
                                                   LABELS "${folder};data")
   endif()
 endfunction()
