@@ -14,9 +14,10 @@
 #                                     default build's (ccache hits)
 #   ANEMONE_CROSS_TESTS="-R analysis" ctest's selection (default: every suite but cli, whose
 #                                     tests start processes and timers; its [build] cases run)
-# Manual, like scripts/soak.sh: it installs about 40 arm64 and cross packages and takes far
-# longer than CI's budget allows (the figures are in docs/RELIABILITY.md). Needs the native
-# build (scripts/setup.sh) for the comparison.
+# Manual, like scripts/soak.sh: it installs 69 arm64 and cross packages (136 MB to download,
+# 601 MB installed; apt also brings 24 host libraries to the arm64 ones' versions, as
+# multi-arch requires) and takes far longer than CI's budget allows (the figures are in
+# docs/RELIABILITY.md). Needs the native build (scripts/setup.sh) for the comparison.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mode="${1:-all}"
