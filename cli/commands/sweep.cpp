@@ -335,8 +335,7 @@ void run_status(const Context& ctx, const std::string& id, bool json) {
   }
   const double per_hour =
       recent.trials > 0 ? static_cast<double>(recent.trials) / recent.span_s * 3600.0 : 0.0;
-  const double eta =
-      per_hour > 0 ? static_cast<double>(c.pending + c.running) / per_hour * 3600 : std::nan("");
+  const double eta = sw::eta_seconds(c.pending + c.running, per_hour);
   if (json) {
     nlohmann::json j = counts_json(c);
     j["sweep_id"] = sweep.id;

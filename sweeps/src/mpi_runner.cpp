@@ -29,7 +29,6 @@
 #include <boost/serialization/string.hpp>
 #include <boost/serialization/vector.hpp>
 #include <chrono>
-#include <cmath>
 #include <deque>
 #include <memory>
 #include <optional>
@@ -38,7 +37,7 @@
 #include <vector>
 
 #include "anemone/schema/error.hpp"
-#include "anemone/schema/numbers.hpp"
+#include "anemone/sweeps/executor.hpp"
 #include "anemone/sweeps/mpi_runner.hpp"
 
 namespace boost::serialization {
@@ -294,7 +293,7 @@ std::string hostname() { return WorkerId::self(0).host; }
 
 struct MpiSession::Impl {
   // Never MPI_Abort on an exception: the ranks are released in order and the error is printed.
-  mpi::environment env{mpi::threading::single, /*abort_on_exception=*/false};
+  mpi::environment env{mpi::threading::funneled, /*abort_on_exception=*/false};
   mpi::communicator world;
 };
 
@@ -312,6 +311,67 @@ namespace {
 // during its own trial's linear start, evaluation and database writes).
 constexpr std::size_t kTrialsPerWorker = 2;
 
+// Every rank says who it is before anything is prepared, so that a rank of another build is
+// refused before the database is touched. The refusal naming the first rank that differs from
+// rank 0, or empty.
+std::string check_ranks(Channel& channel, int n) {
+  std::vector<Hello> hellos(static_cast<std::size_t>(n));
+  for (int i = 1; i < n; ++i) {
+    const mpi::status st = channel.wait(mpi::any_source, kHello);
+    hellos[static_cast<std::size_t>(st.source())] = channel.receive<Hello>(st.source(), kHello);
+  }
+  const std::string kernels(an::kernel_build());
+  for (int i = 1; i < n; ++i) {
+    const Hello& h = hellos[static_cast<std::size_t>(i)];
+    const std::string who =
+        "rank " + std::to_string(i) + " (" + h.host + ", pid " + std::to_string(h.pid) + ")";
+    if (h.kernels != kernels) {
+      // NOLINTNEXTLINE(performance-inefficient-string-concatenation): built once, then returned
+      return who + " runs the " + h.kernels + " kernel build and rank 0 (" + hostname() +
+             ") runs the " + kernels +
+             " build, which round differently: every rank of a sweep must run the same "
+             "build (nodes of one CPU type, or ANEMONE_SIMD=generic on every rank)";
+    }
+    if (h.numerics != kNumericsVersion) {
+      return who + " runs numerics version " + std::to_string(h.numerics) + " and rank 0 version " +
+             std::to_string(kNumericsVersion) + ": every rank must run the same anemone";
+    }
+  }
+  return "";
+}
+
+// What rank 0 knows of another rank: the trials it holds and what it was sent once.
+struct WorkerState {
+  struct Held {
+    std::string key;
+    Clock::time_point sent;
+  };
+  std::vector<Held> trials;  // assigned and not reported yet, in the order sent
+  bool waiting = false;      // holds fewer than kTrialsPerWorker: nothing was left to claim
+  bool ended = false;        // told the job is over
+  bool leaving = false;
+  std::set<std::string> missions;   // whose data it holds
+  std::set<std::string> models;     // which retrain start models it holds
+  std::set<std::string> baselines;  // which folds' fitted baselines it holds
+
+  bool holds(const std::string& key) const {
+    return std::any_of(trials.begin(), trials.end(), [&](const Held& h) { return h.key == key; });
+  }
+  // Forgets `key`; when it was sent.
+  std::optional<Clock::time_point> take(const std::string& key) {
+    auto it =
+        std::find_if(trials.begin(), trials.end(), [&](const Held& h) { return h.key == key; });
+    if (it == trials.end()) return std::nullopt;
+    const auto sent = it->sent;
+    trials.erase(it);
+    return sent;
+  }
+};
+
+// Rank 0: the scheduler. Its seams: the start (run: the ranks checked, the sweep prepared and
+// announced), dispatch (refill, dispatch: trials out to the workers), collect (serve, handle,
+// store_report: their messages into the store), its own trials (train_here, through the trial
+// executor) and the end (stop_workers, end_all).
 class Root {
  public:
   Root(MpiSession& mpi, const RunOptions& options)
@@ -320,34 +380,8 @@ class Root {
   MpiRunSummary run(const std::filesystem::path& db_path,
                     const std::function<PreparedSweep(schema::Database&)>& prepare) {
     const int n = world_.size();
-    // Every rank says who it is before anything is prepared: a rank of another build is refused
-    // before the database is touched.
-    std::vector<Hello> hellos(static_cast<std::size_t>(n));
-    for (int i = 1; i < n; ++i) {
-      const mpi::status st = channel_.wait(mpi::any_source, kHello);
-      hellos[static_cast<std::size_t>(st.source())] = channel_.receive<Hello>(st.source(), kHello);
-    }
-    const std::string kernels(an::kernel_build());
-    std::string refusal;
-    for (int i = 1; i < n && refusal.empty(); ++i) {
-      const Hello& h = hellos[static_cast<std::size_t>(i)];
-      const std::string who =
-          "rank " + std::to_string(i) + " (" + h.host + ", pid " + std::to_string(h.pid) + ")";
-      if (h.kernels != kernels) {
-        // NOLINTBEGIN(performance-inefficient-string-concatenation): built once, the loop ends
-        refusal = who + " runs the " + h.kernels + " kernel build and rank 0 (" + hostname() +
-                  ") runs the " + kernels +
-                  " build, which round differently: every rank of a sweep must run the same "
-                  "build (nodes of one CPU type, or ANEMONE_SIMD=generic on every rank)";
-        // NOLINTEND(performance-inefficient-string-concatenation)
-      } else if (h.numerics != kNumericsVersion) {
-        refusal = who + " runs numerics version " + std::to_string(h.numerics) +
-                  " and rank 0 version " + std::to_string(kNumericsVersion) +
-                  ": every rank must run the same anemone";
-      }
-    }
-    if (!refusal.empty()) release_all(refusal);
-
+    if (const std::string refusal = check_ranks(channel_, n); !refusal.empty())
+      release_all(refusal);
     std::optional<schema::Database> db;
     try {
       db.emplace(schema::Database::open(db_path));
@@ -359,6 +393,11 @@ class Root {
       throw;
     }
     for (const auto& t : sweep_->trials) by_key_[t.key] = &t;
+    inputs_.emplace(TrialInputs{sweep_->spec, sweep_->data, sweep_->hashes, baselines_,
+                                options_.checkpoint_every_s, options_.log});
+    // Every lease of the job (rank 0's trial and the workers') is renewed on the heartbeat's
+    // thread, however long rank 0's epochs take.
+    heartbeat_.emplace(db_path, sweep_->record.id, heartbeat_interval(options_.lease_s));
     Setup setup;
     setup.spec_text = sweep_->spec.text;
     setup.spec_path = sweep_->spec.path.string();
@@ -368,12 +407,11 @@ class Root {
     workers_.resize(static_cast<std::size_t>(n));
     finished_by_rank_.assign(static_cast<std::size_t>(n), 0);
     start_ = Clock::now();
-    last_beat_ = start_;
 
     try {
       loop();
     } catch (...) {
-      // Whatever went wrong here, the workers are told the job is over before it is reported.
+      // Whatever went wrong here, the workers are told the job is over before it is rethrown.
       stop_workers();
       end_all();
       throw;
@@ -382,50 +420,27 @@ class Root {
     end_all();
     report_progress(true);
     if (!fatal_.empty()) throw Error("sweep " + sweep_->record.id + ": " + fatal_);
-    MpiRunSummary summary;
-    summary.counts = store_->counts(sweep_->record.id);
-    if (summary.counts.pending == 0 && summary.counts.running == 0 && !stopping())
-      store_->set_sweep_state(sweep_->record.id, SweepState::Finished);
-    summary.ranks = n;
-    summary.finished = finished_;
-    summary.finished_by_root = finished_by_root_;
-    summary.finished_by_rank = finished_by_rank_;
-    summary.traffic = channel_.traffic();
-    summary.worker_wait_s = wait_s_;
-    summary.max_worker_wait_s = max_wait_s_;
-    summary.root_store_s = store_s_;
-    summary.root_receive_s = channel_.receive_s();
-    summary.root_idle_s = idle_s_;
-    return summary;
+    return summary();
   }
 
  private:
-  struct Held {
-    std::string key;
-    Clock::time_point sent;
-  };
-  struct WorkerState {
-    std::vector<Held> trials;  // assigned and not reported yet, in the order sent
-    bool waiting = false;      // holds fewer than kTrialsPerWorker: nothing was left to claim
-    bool ended = false;        // told the job is over
-    bool leaving = false;
-    std::set<std::string> missions;   // whose data it holds
-    std::set<std::string> models;     // which retrain start models it holds
-    std::set<std::string> baselines;  // which folds' fitted baselines it holds
-
-    bool holds(const std::string& key) const {
-      return std::any_of(trials.begin(), trials.end(), [&](const Held& h) { return h.key == key; });
-    }
-    // Forgets `key`; when it was sent.
-    std::optional<Clock::time_point> take(const std::string& key) {
-      auto it =
-          std::find_if(trials.begin(), trials.end(), [&](const Held& h) { return h.key == key; });
-      if (it == trials.end()) return std::nullopt;
-      const auto sent = it->sent;
-      trials.erase(it);
-      return sent;
-    }
-  };
+  MpiRunSummary summary() {
+    MpiRunSummary out;
+    out.counts = store_->counts(sweep_->record.id);
+    if (out.counts.pending == 0 && out.counts.running == 0 && !stopping())
+      store_->set_sweep_state(sweep_->record.id, SweepState::Finished);
+    out.ranks = world_.size();
+    out.finished = finished_;
+    out.finished_by_root = finished_by_root_;
+    out.finished_by_rank = finished_by_rank_;
+    out.traffic = channel_.traffic();
+    out.worker_wait_s = wait_s_;
+    out.max_worker_wait_s = max_wait_s_;
+    out.root_store_s = store_s_;
+    out.root_receive_s = channel_.receive_s();
+    out.root_idle_s = idle_s_;
+    return out;
+  }
 
   bool any_busy() const {
     return std::any_of(workers_.begin(), workers_.end(),
@@ -433,8 +448,10 @@ class Root {
   }
 
   bool stopping() const {
-    return cancelled_ || !fatal_.empty() || (options_.stop && options_.stop->load());
+    return cancelled() || !fatal_.empty() || (options_.stop && options_.stop->load());
   }
+
+  bool cancelled() const { return heartbeat_ && heartbeat_->cancelled(); }
 
   WorkerId worker_id(int rank) const {
     WorkerId id = self_;  // rank 0's host and pid hold every lease
@@ -478,20 +495,12 @@ class Root {
     }
   }
 
-  // Handles every message that has arrived, then the periodic duties.
+  // ---- Collect ----
+
+  // Handles every message that has arrived, then reports progress (every half second).
   void serve() {
     while (auto st = channel_.poll()) handle(st->source(), st->tag());
     channel_.flush();
-    const auto now = Clock::now();
-    if (now - last_beat_ > std::chrono::seconds(5)) {
-      last_beat_ = now;
-      for (int r = 1; r < world_.size(); ++r) {
-        for (const auto& h : workers_[static_cast<std::size_t>(r)].trials)
-          store_->heartbeat(h.key, worker_id(r));
-      }
-      if (own_key_) store_->heartbeat(*own_key_, worker_id(0));
-      if (store_->sweep_state(sweep_->record.id) == SweepState::Cancelled) cancelled_ = true;
-    }
     report_progress(false);
   }
 
@@ -503,6 +512,7 @@ class Root {
         wait_s_ += r.waited_s;
         max_wait_s_ = std::max(max_wait_s_, r.waited_s);
         const auto sent = r.key.empty() ? std::nullopt : w.take(r.key);
+        if (sent) heartbeat_->drop(r.key);
         w.leaving = w.leaving || r.leaving;
         for (const auto& [fold, json] : r.baselines) {
           baselines_.put(fold, json);
@@ -525,7 +535,10 @@ class Root {
       case kFatal: {
         const auto f = channel_.receive<Fatal>(source, kFatal);
         if (fatal_.empty()) fatal_ = "rank " + std::to_string(source) + ": " + f.message;
-        for (const auto& h : w.trials) store_->release(h.key, worker_id(source));
+        for (const auto& h : w.trials) {
+          heartbeat_->drop(h.key);
+          store_->release(h.key, worker_id(source));
+        }
         w.trials.clear();
         w.leaving = true;
         w.waiting = true;
@@ -537,6 +550,32 @@ class Root {
       }
     }
   }
+
+  // A worker's report into the store, as settle_trial() stores the trials trained here.
+  // `seconds`: since the trial was sent (when the report carries no time of its own).
+  void store_report(int rank, const Report& r, double seconds) {
+    const auto start = Clock::now();
+    const WorkerId id = worker_id(rank);
+    TrialOutcome outcome;
+    outcome.interrupted = r.interrupted;
+    if (r.interrupted) {
+      if (!r.checkpoint.empty()) store_->save_checkpoint(r.key, id, r.checkpoint);
+    } else {
+      outcome.done = r.done;
+      outcome.reason = r.reason;
+      outcome.result = r.result.empty() ? nlohmann::json() : nlohmann::json::parse(r.result);
+      outcome.curve = r.curve.empty() ? nlohmann::json() : nlohmann::json::parse(r.curve);
+      outcome.model = r.model;
+    }
+    if (settle_trial(*store_, *by_key_.at(r.key), id, outcome, r.seconds > 0 ? r.seconds : seconds,
+                     options_.log, " on rank " + std::to_string(rank))) {
+      ++finished_;
+      ++finished_by_rank_[static_cast<std::size_t>(rank)];
+    }
+    store_s_ += since(start);
+  }
+
+  // ---- Dispatch ----
 
   // Tops `rank` up to kTrialsPerWorker trials, or leaves it waiting when there are none now.
   void refill(int rank) {
@@ -555,16 +594,14 @@ class Root {
     auto& w = workers_[static_cast<std::size_t>(rank)];
     auto claimed = store_->claim(sweep_->record.id, worker_id(rank), options_.lease_s);
     if (!claimed) return false;
+    heartbeat_->hold(claimed->key, worker_id(rank));
     const TrialSpec& trial = *by_key_.at(claimed->key);
     Assignment a;
     a.trial = trial_to_text(trial);
     a.checkpoint = std::move(claimed->checkpoint);
     // A damaged checkpoint is said here, where the log is, and not sent: the rank starts afresh.
-    std::string damaged;
-    if (!decode_checkpoint(a.checkpoint, trial.key, &damaged) && !damaged.empty()) {
-      if (options_.log) options_.log("warning: " + damaged);
+    if (!a.checkpoint.empty() && !resume_checkpoint(a.checkpoint, trial.key, options_.log))
       a.checkpoint.clear();
-    }
     for (const auto* list : {&trial.fold.train_missions, &trial.fold.test_missions}) {
       for (const auto& m : *list) {
         if (w.missions.insert(m).second) a.data[m] = sweep_->data.at(m);
@@ -584,99 +621,25 @@ class Root {
     return true;
   }
 
-  void store_report(int rank, const Report& r, double seconds) {
-    const auto start = Clock::now();
-    const WorkerId id = worker_id(rank);
-    if (r.interrupted) {
-      if (!r.checkpoint.empty()) store_->save_checkpoint(r.key, id, r.checkpoint);
-      store_->release(r.key, id);
-      store_s_ += since(start);
-      return;
-    }
-    TrialOutcome outcome;
-    outcome.done = r.done;
-    outcome.reason = r.reason;
-    outcome.result = r.result.empty() ? nlohmann::json() : nlohmann::json::parse(r.result);
-    outcome.curve = r.curve.empty() ? nlohmann::json() : nlohmann::json::parse(r.curve);
-    outcome.model = r.model;
-    if (!store_->finish(r.key, id, outcome, r.seconds > 0 ? r.seconds : seconds)) {
-      store_s_ += since(start);
-      lost_lease(r.key, rank);
-      return;
-    }
-    ++finished_;
-    count_rank(rank);
-    store_s_ += since(start);
-    log_trial(*by_key_.at(r.key), outcome, r.seconds, rank);
-  }
+  // ---- Rank 0's own trials ----
 
-  // A rank's result whose lease another worker took over meanwhile: not stored, said.
-  void lost_lease(const std::string& key, int rank) {
-    if (options_.log) options_.log(lost_lease_warning(key, " on rank " + std::to_string(rank)));
-  }
-
-  void count_rank(int rank) {
-    if (finished_by_rank_.size() < static_cast<std::size_t>(world_.size()))
-      finished_by_rank_.resize(static_cast<std::size_t>(world_.size()));
-    ++finished_by_rank_[static_cast<std::size_t>(rank)];
-  }
-
-  void log_trial(const TrialSpec& trial, const TrialOutcome& outcome, double seconds, int rank) {
-    if (!options_.log) return;
-    options_.log(std::string(outcome.done ? "done " : "FAILED ") + trial.key.substr(0, 12) +
-                 " (configuration " + std::to_string(trial.configuration + 1) + ", " +
-                 trial.fold.label + ", seed " + std::to_string(trial.seed) + ") in " +
-                 format_fixed(seconds, 1) + " s on rank " + std::to_string(rank) +
-                 (outcome.done ? "" : ": " + outcome.reason));
-  }
-
-  // Rank 0's own trial: trained here, the workers served between its epochs.
+  // Trained here by the trial executor, the workers served between its epochs.
   void train_here(const ClaimedTrial& claimed) {
-    const TrialSpec& trial = *by_key_.at(claimed.key);
-    const WorkerId me = worker_id(0);
-    std::string damaged;
-    const std::optional<an::ModelFile> resume =
-        decode_checkpoint(claimed.checkpoint, trial.key, &damaged);
-    if (!damaged.empty() && options_.log) options_.log("warning: " + damaged);
-    own_key_ = trial.key;
-    const auto start = Clock::now();
-    auto last_checkpoint = start;
-    TrialCallbacks callbacks;
-    callbacks.on_epoch = [&](const an::EpochReport&,
-                             const std::function<an::ModelFile()>& checkpoint) {
+    TrialTransport transport;
+    transport.between_epochs = [this] {
       serve();
-      const bool stop = stopping();
-      const auto now = Clock::now();
-      if (stop || std::chrono::duration<double>(now - last_checkpoint).count() >
-                      options_.checkpoint_every_s) {
-        last_checkpoint = now;
-        const an::ModelFile ck = checkpoint();
-        if (ck.state.started()) store_->save_checkpoint(trial.key, me, an::model_file_bytes(ck));
-      }
-      return !stop;
+      return true;
     };
-    std::optional<an::ModelFile> init;
-    if (!trial.init_trial.empty()) {
-      init = an::model_file_from_bytes(sweep_->init_models.at(trial.init_trial),
-                                       "model of trial " + trial.init_trial.substr(0, 12));
+    transport.stop = [this] { return stopping(); };
+    if (run_claimed_trial(*store_, worker_id(0), claimed, *by_key_.at(claimed.key),
+                          sweep_->init_models, *inputs_, &*heartbeat_, transport, " on rank 0")) {
+      ++finished_;
+      ++finished_by_root_;
+      ++finished_by_rank_[0];
     }
-    const TrialOutcome outcome =
-        run_trial(trial, sweep_->spec, sweep_->data, sweep_->hashes, callbacks,
-                  resume ? &*resume : nullptr, &baselines_, init ? &*init : nullptr);
-    own_key_.reset();
-    if (outcome.interrupted) {
-      store_->release(trial.key, me);
-      return;
-    }
-    if (!store_->finish(trial.key, me, outcome, since(start))) {
-      lost_lease(trial.key, 0);
-      return;
-    }
-    ++finished_;
-    ++finished_by_root_;
-    count_rank(0);
-    log_trial(trial, outcome, since(start), 0);
   }
+
+  // ---- The end ----
 
   // Stops the workers' trials (the running one checkpoints, the next one goes back unstarted)
   // and waits (a little) for their reports.
@@ -728,14 +691,7 @@ class Root {
     const auto now = Clock::now();
     if (!force && now - last_progress_ < std::chrono::milliseconds(500)) return;
     last_progress_ = now;
-    Progress p;
-    p.counts = store_->counts(sweep_->record.id);
-    p.elapsed_s = since(start_);
-    const double n = static_cast<double>(finished_);
-    p.trials_per_hour = n > 0 ? n / p.elapsed_s * 3600.0 : 0.0;
-    p.eta_s = n > 0 ? static_cast<double>(p.counts.pending + p.counts.running) / (n / p.elapsed_s)
-                    : std::nan("");
-    options_.progress(p);
+    options_.progress(make_progress(store_->counts(sweep_->record.id), finished_, since(start_)));
   }
 
   const mpi::communicator& world_;
@@ -746,10 +702,10 @@ class Root {
   std::unique_ptr<TrialStore> store_;
   std::map<std::string, const TrialSpec*> by_key_;
   std::vector<WorkerState> workers_;
-  std::optional<std::string> own_key_;
   BaselineCache baselines_;
-  Clock::time_point start_, last_beat_, last_progress_;
-  bool cancelled_ = false;
+  std::optional<TrialInputs> inputs_;
+  std::optional<LeaseHeartbeat> heartbeat_;  // after store_: stopped before the store goes
+  Clock::time_point start_, last_progress_;
   std::string fatal_;
   std::int64_t finished_ = 0, finished_by_root_ = 0;
   std::vector<std::int64_t> finished_by_rank_;
@@ -770,165 +726,197 @@ MpiRunSummary run_sweep_mpi_root(MpiSession& mpi, const std::filesystem::path& d
 
 // ---- The other ranks ----
 
-void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
-  const mpi::communicator& world = mpi.impl().world;
-  Channel channel(world);
-  Hello hello;
-  hello.host = hostname();
-  hello.pid = static_cast<std::int64_t>(::getpid());
-  hello.kernels = std::string(an::kernel_build());
-  hello.numerics = kNumericsVersion;
-  channel.send(0, kHello, hello);
-  channel.wait(0, kSetup);
-  const Setup setup = channel.receive<Setup>(0, kSetup);
-  if (!setup.refusal.empty()) return;  // rank 0 reports why
+namespace {
 
-  bool signalled = false;
-  auto stop_requested = [&] {
-    if (!signalled && stop && stop()) signalled = true;
-    return signalled;
-  };
-  bool ended = false;    // the end of the job arrived
-  bool stopped = false;  // rank 0 sent Stop: every trial goes back
-  std::map<std::string, an::SequenceSet> data;
-  std::map<std::string, an::ModelFile> init_models;
-  std::deque<Assignment> queue;  // received, not started yet
-  BaselineCache baselines;
-  std::set<std::string> shared_baselines;  // folds whose fit rank 0 has (sent or got)
-  // Takes in whatever rank 0 has sent: trials queue up (their missions' data kept), a Stop is
-  // remembered, and the posted reports move on. Never blocks.
-  auto take_in = [&] {
-    while (!ended) {
-      const auto st = channel.poll(0);
-      if (!st) break;
-      if (st->tag() == kAssignment) {
-        Assignment a = channel.receive<Assignment>(0, kAssignment);
-        if (a.end) {
-          ended = true;
-          break;
-        }
-        for (auto& [mission, set] : a.data) data[mission] = std::move(set);
-        a.data.clear();
-        for (const auto& [key, bytes] : a.init_models) {
-          init_models[key] =
-              an::model_file_from_bytes(bytes, "model of trial " + key.substr(0, 12));
-        }
-        a.init_models.clear();
-        for (const auto& [fold, json] : a.baselines) {
-          baselines.put(fold, json);
-          shared_baselines.insert(fold);
-        }
-        a.baselines.clear();
-        queue.push_back(std::move(a));
-      } else if (st->tag() == kStop) {
-        channel.receive<Empty>(0, kStop);
-        stopped = true;
-      } else {
-        channel.receive<Empty>(0, st->tag());
+// A worker rank: serves rank 0 until it says the job is over. Its trials run through the trial
+// executor; the transport is the channel to rank 0 (checkpoints posted, the last one and the
+// outcome in the Report).
+class RankWorker {
+ public:
+  RankWorker(const mpi::communicator& world, std::function<bool()> stop)
+      : channel_(world), stop_(std::move(stop)) {}
+
+  void run() {
+    Hello hello;
+    hello.host = hostname();
+    hello.pid = static_cast<std::int64_t>(::getpid());
+    hello.kernels = std::string(an::kernel_build());
+    hello.numerics = kNumericsVersion;
+    channel_.send(0, kHello, hello);
+    channel_.wait(0, kSetup);
+    const Setup setup = channel_.receive<Setup>(0, kSetup);
+    if (!setup.refusal.empty()) return;  // rank 0 reports why
+    try {
+      serve(setup);
+    } catch (const std::exception& e) {
+      channel_.post(0, kFatal, Fatal{e.what()});
+      // Wait for the end of the job so that every rank finalizes together.
+      while (!ended_) {
+        take_in();
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
       }
     }
-    channel.flush();
-  };
-  try {
+    // Rank 0 has taken every report before it ends the job (what it has not is dropped).
+    channel_.drain(std::chrono::seconds(2));
+  }
+
+ private:
+  bool stop_requested() {
+    if (!signalled_ && stop_ && stop_()) signalled_ = true;
+    return signalled_;
+  }
+
+  void serve(const Setup& setup) {
     const std::filesystem::path path(setup.spec_path);
     const SweepSpec spec = parse_sweep_spec(setup.spec_text, setup.spec_path,
                                             path.has_parent_path() ? path.parent_path() : ".");
-    double waited_s = 0.0;  // since the last report: how long this rank had no trial
-    auto report_back = [&](Report report) {
-      report.leaving = stop_requested();
-      report.waited_s = waited_s;
-      waited_s = 0.0;
-      channel.post(0, kReport, report);
-    };
+    const TrialInputs inputs{spec, data_, setup.hashes, baselines_, setup.checkpoint_every_s, {}};
     report_back(Report{});  // ready: rank 0 sends the first trials
     for (;;) {
       take_in();
-      if (ended) break;
-      if (stopped || stop_requested()) {
-        // The trials not started go back to pending untouched.
-        for (const auto& a : queue) {
-          Report r;
-          r.key = trial_from_text(a.trial).key;
-          r.interrupted = true;
-          report_back(std::move(r));
-        }
-        queue.clear();
-      }
-      if (queue.empty()) {
-        // Nothing to train: wait for a trial or the end of the job without spinning.
-        const auto asked = Clock::now();
-        auto pause = std::chrono::microseconds(20);
-        while (queue.empty() && !ended) {
-          take_in();
-          if (!queue.empty() || ended) break;
-          std::this_thread::sleep_for(pause);
-          pause = std::min(pause * 2, std::chrono::microseconds(2000));
-        }
-        if (!stopped && !stop_requested()) waited_s += since(asked);
+      if (ended_) break;
+      if (stopped_ || stop_requested()) return_queued();
+      if (queue_.empty()) {
+        wait_for_work();
         continue;
       }
-      const Assignment a = std::move(queue.front());
-      queue.pop_front();
-      const TrialSpec trial = trial_from_text(a.trial);
-      const an::ModelFile* init =
-          trial.init_trial.empty() ? nullptr : &init_models.at(trial.init_trial);
-      // Rank 0 sent no checkpoint it could not read (dispatch()).
-      const std::optional<an::ModelFile> resume = decode_checkpoint(a.checkpoint, trial.key);
-      const auto start = Clock::now();
-      auto last_checkpoint = start;
-      std::string last_state;
-      TrialCallbacks callbacks;
-      callbacks.on_epoch = [&](const an::EpochReport&,
-                               const std::function<an::ModelFile()>& checkpoint) {
-        take_in();  // the next trial, a Stop; the last report moves on
-        const bool halt = stopped || stop_requested() || ended;
-        const auto now = Clock::now();
-        if (halt || std::chrono::duration<double>(now - last_checkpoint).count() >
-                        setup.checkpoint_every_s) {
-          last_checkpoint = now;
-          const an::ModelFile ck = checkpoint();
-          if (ck.state.started()) {
-            if (halt) {
-              last_state = an::model_file_bytes(ck);  // travels with the Report
-            } else {
-              channel.post(0, kCheckpoint, CheckpointMessage{trial.key, an::model_file_bytes(ck)});
-            }
-          }
-        }
-        return !halt;
-      };
-      const TrialOutcome outcome = run_trial(trial, spec, data, setup.hashes, callbacks,
-                                             resume ? &*resume : nullptr, &baselines, init);
-      Report report;
-      report.key = trial.key;
-      report.done = outcome.done;
-      report.interrupted = outcome.interrupted;
-      report.reason = outcome.reason;
-      report.result = outcome.result.is_null() ? "" : outcome.result.dump();
-      report.curve = outcome.curve.is_null() ? "" : outcome.curve.dump();
-      report.model = outcome.model;
-      report.checkpoint = std::move(last_state);
-      report.seconds = since(start);
-      const std::string fold = BaselineCache::key(trial.fold);
-      if (!shared_baselines.contains(fold)) {
-        if (auto fitted = baselines.find(fold)) {
-          report.baselines[fold] = std::move(*fitted);
-          shared_baselines.insert(fold);
-        }
-      }
-      if (ended) break;  // rank 0 has stopped listening
+      const Assignment a = std::move(queue_.front());
+      queue_.pop_front();
+      Report report = train(a, inputs);
+      if (ended_) break;  // rank 0 has stopped listening
       report_back(std::move(report));
     }
-  } catch (const std::exception& e) {
-    channel.post(0, kFatal, Fatal{e.what()});
-    // Wait for the end of the job so that every rank finalizes together.
-    while (!ended) {
-      take_in();
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    }
   }
-  // Rank 0 has taken every report before it ends the job (what it has not is dropped).
-  channel.drain(std::chrono::seconds(2));
+
+  // Takes in whatever rank 0 has sent: trials queue up (their missions' data kept), a Stop is
+  // remembered, and the posted reports move on. Never blocks.
+  void take_in() {
+    while (!ended_) {
+      const auto st = channel_.poll(0);
+      if (!st) break;
+      if (st->tag() == kAssignment) {
+        Assignment a = channel_.receive<Assignment>(0, kAssignment);
+        if (a.end) {
+          ended_ = true;
+          break;
+        }
+        keep(a);
+        queue_.push_back(std::move(a));
+      } else if (st->tag() == kStop) {
+        channel_.receive<Empty>(0, kStop);
+        stopped_ = true;
+      } else {
+        channel_.receive<Empty>(0, st->tag());
+      }
+    }
+    channel_.flush();
+  }
+
+  // What an Assignment brings once for every later trial: data, start models, baselines.
+  void keep(Assignment& a) {
+    for (auto& [mission, set] : a.data) data_[mission] = std::move(set);
+    a.data.clear();
+    for (const auto& [key, bytes] : a.init_models) {
+      init_models_[key] = an::model_file_from_bytes(bytes, "model of trial " + key.substr(0, 12));
+    }
+    a.init_models.clear();
+    for (const auto& [fold, json] : a.baselines) {
+      baselines_.put(fold, json);
+      shared_baselines_.insert(fold);
+    }
+    a.baselines.clear();
+  }
+
+  void report_back(Report report) {
+    report.leaving = stop_requested();
+    report.waited_s = waited_s_;
+    waited_s_ = 0.0;
+    channel_.post(0, kReport, report);
+  }
+
+  // The trials not started go back to pending untouched.
+  void return_queued() {
+    for (const auto& a : queue_) {
+      Report r;
+      r.key = trial_from_text(a.trial).key;
+      r.interrupted = true;
+      report_back(std::move(r));
+    }
+    queue_.clear();
+  }
+
+  // Nothing to train: waits for a trial or the end of the job without spinning.
+  void wait_for_work() {
+    const auto asked = Clock::now();
+    auto pause = std::chrono::microseconds(20);
+    while (queue_.empty() && !ended_) {
+      take_in();
+      if (!queue_.empty() || ended_) break;
+      std::this_thread::sleep_for(pause);
+      pause = std::min(pause * 2, std::chrono::microseconds(2000));
+    }
+    if (!stopped_ && !stop_requested()) waited_s_ += since(asked);
+  }
+
+  Report train(const Assignment& a, const TrialInputs& inputs) {
+    const TrialSpec trial = trial_from_text(a.trial);
+    const an::ModelFile* init =
+        trial.init_trial.empty() ? nullptr : &init_models_.at(trial.init_trial);
+    // Rank 0 sent no checkpoint it could not read (dispatch()).
+    const std::optional<an::ModelFile> resume = resume_checkpoint(a.checkpoint, trial.key, {});
+    std::string last_state;
+    TrialTransport transport;
+    transport.between_epochs = [this] {
+      take_in();  // the next trial, a Stop; the last report moves on
+      return true;
+    };
+    transport.stop = [this] { return stopped_ || stop_requested() || ended_; };
+    transport.save_checkpoint = [&](std::string bytes, bool stopping) {
+      if (stopping) {
+        last_state = std::move(bytes);  // travels with the Report
+      } else {
+        channel_.post(0, kCheckpoint, CheckpointMessage{trial.key, std::move(bytes)});
+      }
+    };
+    ExecutedTrial executed =
+        execute_trial(trial, resume ? &*resume : nullptr, init, inputs, transport);
+    Report report;
+    report.key = trial.key;
+    report.done = executed.outcome.done;
+    report.interrupted = executed.outcome.interrupted;
+    report.reason = executed.outcome.reason;
+    report.result = executed.outcome.result.is_null() ? "" : executed.outcome.result.dump();
+    report.curve = executed.outcome.curve.is_null() ? "" : executed.outcome.curve.dump();
+    report.model = std::move(executed.outcome.model);
+    report.checkpoint = std::move(last_state);
+    report.seconds = executed.seconds;
+    const std::string fold = BaselineCache::key(trial.fold);
+    if (!shared_baselines_.contains(fold)) {
+      if (auto fitted = baselines_.find(fold)) {
+        report.baselines[fold] = std::move(*fitted);
+        shared_baselines_.insert(fold);
+      }
+    }
+    return report;
+  }
+
+  Channel channel_;
+  std::function<bool()> stop_;
+  bool signalled_ = false;  // stop_ said stop once: it stays so
+  bool ended_ = false;      // the end of the job arrived
+  bool stopped_ = false;    // rank 0 sent Stop: every trial goes back
+  std::map<std::string, an::SequenceSet> data_;
+  std::map<std::string, an::ModelFile> init_models_;
+  std::deque<Assignment> queue_;  // received, not started yet
+  BaselineCache baselines_;
+  std::set<std::string> shared_baselines_;  // folds whose fit rank 0 has (sent or got)
+  double waited_s_ = 0.0;  // since the last report: how long this rank had no trial
+};
+
+}  // namespace
+
+void run_sweep_mpi_worker(MpiSession& mpi, const std::function<bool()>& stop) {
+  RankWorker(mpi.impl().world, stop).run();
 }
 
 }  // namespace anemone::sweeps

@@ -1,7 +1,6 @@
 #include "anemone/sweeps/runner.hpp"
 
 #include <chrono>
-#include <cmath>
 #include <mutex>
 #include <thread>
 
@@ -9,7 +8,6 @@
 #include "anemone/logger/importer.hpp"
 #include "anemone/logger/mapping.hpp"
 #include "anemone/schema/error.hpp"
-#include "anemone/schema/numbers.hpp"
 #include "anemone/sweeps/retrain.hpp"
 
 namespace anemone::sweeps {
@@ -94,12 +92,19 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
   for (const auto& t : sweep.trials) by_key[t.key] = &t;
 
   BaselineCache baselines;
+  const TrialInputs inputs{
+      sweep.spec, sweep.data, sweep.hashes, baselines, options.checkpoint_every_s, options.log};
+  // Every worker's lease is renewed here, whatever its trial is doing.
+  LeaseHeartbeat heartbeat(db_path, id, heartbeat_interval(options.lease_s));
   std::atomic<bool> cancelled{false};
   std::atomic<int> running_workers{options.workers};
   std::atomic<std::int64_t> finished_here{0};
   std::mutex error_mutex;
   std::string worker_error;
-  auto stopping = [&] { return cancelled || (options.stop && options.stop->load()); };
+  auto stopping = [&] {
+    if (heartbeat.cancelled()) cancelled = true;
+    return cancelled || (options.stop && options.stop->load());
+  };
 
   auto work = [&](int thread) {
     struct Done {  // counts this worker out however it ends
@@ -110,6 +115,8 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
       auto wdb = schema::Database::open(db_path);
       TrialStore ws(wdb);
       const WorkerId me = WorkerId::self(thread);
+      TrialTransport transport;
+      transport.stop = stopping;
       while (!stopping()) {
         if (ws.sweep_state(id) == SweepState::Cancelled) {
           cancelled = true;
@@ -127,55 +134,9 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
           continue;
         }
         const TrialSpec& trial = *by_key.at(claimed->key);
-        std::string damaged;
-        const std::optional<an::ModelFile> resume =
-            decode_checkpoint(claimed->checkpoint, trial.key, &damaged);
-        if (!damaged.empty() && options.log) options.log("warning: " + damaged);
-        const auto start = Clock::now();
-        auto last_beat = start;
-        auto last_checkpoint = start;
-        TrialCallbacks callbacks;
-        callbacks.on_epoch = [&](const an::EpochReport&,
-                                 const std::function<an::ModelFile()>& checkpoint) {
-          const auto now = Clock::now();
-          if (now - last_beat > std::chrono::seconds(5)) {
-            last_beat = now;
-            if (!ws.heartbeat(trial.key, me)) return false;  // taken over: stop quietly
-            if (ws.sweep_state(id) == SweepState::Cancelled) cancelled = true;
-          }
-          const bool stop = stopping();
-          if (stop || std::chrono::duration<double>(now - last_checkpoint).count() >
-                          options.checkpoint_every_s) {
-            last_checkpoint = now;
-            const an::ModelFile ck = checkpoint();
-            if (ck.state.started()) ws.save_checkpoint(trial.key, me, an::model_file_bytes(ck));
-          }
-          return !stop;
-        };
-        std::optional<an::ModelFile> init;
-        if (!trial.init_trial.empty()) {
-          init = an::model_file_from_bytes(sweep.init_models.at(trial.init_trial),
-                                           "model of trial " + trial.init_trial.substr(0, 12));
-        }
-        const TrialOutcome outcome =
-            run_trial(trial, sweep.spec, sweep.data, sweep.hashes, callbacks,
-                      resume ? &*resume : nullptr, &baselines, init ? &*init : nullptr);
-        if (outcome.interrupted) {
-          ws.release(trial.key, me);
-          continue;
-        }
-        if (!ws.finish(trial.key, me, outcome, since(start))) {
-          if (options.log) options.log(lost_lease_warning(trial.key));
-          continue;
-        }
-        ++finished_here;
-        if (options.log) {
-          options.log(std::string(outcome.done ? "done " : "FAILED ") + trial.key.substr(0, 12) +
-                      " (configuration " + std::to_string(trial.configuration + 1) + ", " +
-                      trial.fold.label + ", seed " + std::to_string(trial.seed) + ") in " +
-                      format_fixed(since(start), 1) + " s" +
-                      (outcome.done ? "" : ": " + outcome.reason));
-        }
+        if (run_claimed_trial(ws, me, *claimed, trial, sweep.init_models, inputs, &heartbeat,
+                              transport))
+          ++finished_here;
       }
     } catch (const std::exception& e) {
       std::lock_guard lock(error_mutex);
@@ -188,15 +149,8 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
   workers.reserve(static_cast<std::size_t>(options.workers));
   for (int i = 0; i < options.workers; ++i) workers.emplace_back(work, i);
   auto report = [&] {
-    if (!options.progress) return;
-    Progress p;
-    p.counts = store.counts(id);
-    p.elapsed_s = since(start);
-    const double n = static_cast<double>(finished_here.load());
-    p.trials_per_hour = n > 0 ? n / p.elapsed_s * 3600.0 : 0.0;
-    p.eta_s = n > 0 ? static_cast<double>(p.counts.pending + p.counts.running) / (n / p.elapsed_s)
-                    : std::nan("");
-    options.progress(p);
+    if (options.progress)
+      options.progress(make_progress(store.counts(id), finished_here.load(), since(start)));
   };
   // The workers end when nothing is left to claim; until then, report progress.
   while (running_workers > 0) {

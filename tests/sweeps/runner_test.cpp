@@ -3,14 +3,18 @@
 // at once. ThreadSanitizer runs this suite (scripts/sanitize.sh tsan), so these tests are what
 // puts the runner's threads under it; they check results as well, not only that nothing races.
 #include <atomic>
+#include <chrono>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <catch2/catch.hpp>
 
 #include "anemone/schema/database.hpp"
+#include "anemone/sweeps/executor.hpp"
 #include "anemone/sweeps/runner.hpp"
 #include "anemone/sweeps/spec.hpp"
 #include "anemone/sweeps/store.hpp"
@@ -216,4 +220,134 @@ TEST_CASE("a worker that lost its trial's lease cannot store its result over the
       CHECK(t.reason == "b's run");
     }
   }
+}
+
+// ---- The trial executor's lease heartbeat (executor.hpp) ----
+
+namespace {
+
+constexpr double kLease = 0.6;  // seconds; the heartbeat then beats every 0.2 s
+
+// A planned sweep in which one trial is left to claim (the others set aside as failed), so that
+// a claim by another worker can only take that one.
+struct OneTrial {
+  anemone::test::TempDir dir;
+  std::optional<schema::Database> db, other_db;
+  std::optional<sw::TrialStore> store, other;
+  sw::PreparedSweep sweep;
+  std::string key;
+
+  OneTrial() {
+    std::atomic<bool> stop{true};
+    sw::RunOptions options;
+    options.stop = &stop;
+    REQUIRE(run(dir / "s.db", options).pending == 4);  // the sweep planned, nothing run
+    db.emplace(schema::Database::open(dir / "s.db"));
+    other_db.emplace(schema::Database::open(dir / "s.db"));
+    store.emplace(*db);
+    other.emplace(*other_db);
+    sweep = sw::prepare_sweep(*db, spec());
+    const sw::WorkerId aside{"elsewhere", 9, 0};
+    sw::TrialOutcome set_aside;
+    set_aside.reason = "set aside by the test";
+    for (int i = 0; i < 3; ++i) {
+      const auto c = store->claim(sweep.record.id, aside, 60.0);
+      REQUIRE(c);
+      REQUIRE(store->finish(c->key, aside, set_aside, 0.0));
+    }
+  }
+  const sw::TrialSpec& trial() const {
+    for (const auto& t : sweep.trials)
+      if (t.key == key) return t;
+    FAIL("no trial " << key);
+    return sweep.trials.front();
+  }
+};
+
+}  // namespace
+
+TEST_CASE("a trial whose epoch outlasts its lease keeps it: the heartbeat does not wait for epochs",
+          "[sweeps][executor]") {
+  OneTrial s;
+  const sw::WorkerId me{"here", 1, 0};
+  const sw::WorkerId thief{"elsewhere", 2, 0};  // another host: only the lease's age counts
+  const auto claimed = s.store->claim(s.sweep.record.id, me, kLease);
+  REQUIRE(claimed);
+  s.key = claimed->key;
+  sw::BaselineCache baselines;
+  const sw::TrialInputs inputs{s.sweep.spec, s.sweep.data, s.sweep.hashes, baselines, 120.0, {}};
+  sw::LeaseHeartbeat heartbeat(s.dir / "s.db", s.sweep.record.id, sw::heartbeat_interval(kLease));
+  bool stolen = false;
+  int epochs = 0;
+  sw::TrialTransport transport;
+  transport.between_epochs = [&] {
+    if (epochs++ == 0) {  // an epoch three leases long
+      std::this_thread::sleep_for(std::chrono::duration<double>(3 * kLease));
+      stolen = s.other->claim(s.sweep.record.id, thief, kLease).has_value();
+    }
+    return true;
+  };
+  transport.stop = [&] { return epochs >= 1; };
+  SECTION("with the heartbeat the lease holds") {
+    CHECK_FALSE(sw::run_claimed_trial(*s.store, me, *claimed, s.trial(), s.sweep.init_models,
+                                      inputs, &heartbeat, transport));
+    CHECK_FALSE(stolen);
+    CHECK(heartbeat.renewals() >= 3);
+    // Stopped: back to pending with its checkpoint, for the next claim.
+    const auto again = s.other->claim(s.sweep.record.id, thief, 60.0);
+    REQUIRE(again);
+    CHECK(again->key == s.key);
+    CHECK_FALSE(again->checkpoint.empty());
+  }
+  SECTION("without it (leases renewed only at epoch ends, as before) the lease expires") {
+    CHECK_FALSE(sw::run_claimed_trial(*s.store, me, *claimed, s.trial(), s.sweep.init_models,
+                                      inputs, nullptr, transport));
+    CHECK(stolen);
+  }
+}
+
+TEST_CASE("a trial whose lease was taken over stops at its next epoch and stores nothing",
+          "[sweeps][executor]") {
+  OneTrial s;
+  const sw::WorkerId me{"here", 1, 0};
+  const sw::WorkerId thief{"elsewhere", 2, 0};
+  const auto claimed = s.store->claim(s.sweep.record.id, me, kLease);
+  REQUIRE(claimed);
+  s.key = claimed->key;
+  sw::BaselineCache baselines;
+  std::vector<std::string> lines;
+  const sw::TrialInputs inputs{
+      s.sweep.spec, s.sweep.data, s.sweep.hashes,
+      baselines,    120.0,        [&](const std::string& line) { lines.push_back(line); }};
+  sw::LeaseHeartbeat heartbeat(s.dir / "s.db", s.sweep.record.id, sw::heartbeat_interval(kLease));
+  int epochs = 0;
+  sw::TrialTransport transport;
+  transport.between_epochs = [&] {
+    if (epochs++ == 0) {
+      REQUIRE(s.other->claim(s.sweep.record.id, thief, -1.0));  // taken over
+      // Two beats: the heartbeat has found the lease gone.
+      std::this_thread::sleep_for(2 * sw::heartbeat_interval(kLease) +
+                                  std::chrono::milliseconds(50));
+    }
+    return true;
+  };
+  CHECK_FALSE(sw::run_claimed_trial(*s.store, me, *claimed, s.trial(), s.sweep.init_models, inputs,
+                                    &heartbeat, transport));
+  CHECK(epochs == 1);  // stopped quietly at the first epoch that saw the takeover
+  CHECK(lines.empty());
+  for (const auto& t : s.store->trials(s.sweep.record.id)) {
+    if (t.key == s.key) CHECK(t.state == sw::TrialState::Running);  // the thief's
+  }
+  CHECK_FALSE(s.store->heartbeat(s.key, me));
+  CHECK(s.store->heartbeat(s.key, thief));
+}
+
+TEST_CASE("a cancelled sweep is seen by the heartbeat within a beat", "[sweeps][executor]") {
+  OneTrial s;
+  sw::LeaseHeartbeat heartbeat(s.dir / "s.db", s.sweep.record.id, std::chrono::milliseconds(20));
+  CHECK_FALSE(heartbeat.cancelled());
+  s.store->set_sweep_state(s.sweep.record.id, sw::SweepState::Cancelled);
+  for (int i = 0; i < 100 && !heartbeat.cancelled(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  CHECK(heartbeat.cancelled());
 }

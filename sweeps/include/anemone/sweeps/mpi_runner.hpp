@@ -17,8 +17,12 @@
 // message after the start is posted (MPI_Isend), so no rank waits for another to take it
 // (bench/RESULTS.md measures what is left of the cost).
 //
+// Every rank runs its trials through the trial executor (executor.hpp), as the threads of
+// run_sweep do; only the transport differs.
+//
 // Leases: every trial is claimed under rank 0's process (host:pid of rank 0, `thread` = the rank
-// that trains it); rank 0 renews the heartbeats of all of them. The results do not depend on the
+// that trains it); rank 0's LeaseHeartbeat (executor.hpp) renews all of them on its own thread,
+// however long rank 0's own epochs take. The results do not depend on the
 // number of ranks: a trial is computed with one thread from the same data whatever rank runs it.
 //
 // Failures. A failed trial is stored as failed and the sweep goes on. Ranks whose kernel build
@@ -30,7 +34,8 @@
 // `scancel --signal=TERM`, not a signal to srun, which cancels the step): running trials
 // checkpoint and go back to pending, as without MPI.
 //
-// Threading: one thread per rank makes every MPI call (MPI_THREAD_SINGLE is enough).
+// Threading: one thread per rank makes every MPI call (MPI_THREAD_FUNNELED: rank 0's lease
+// heartbeat runs on a second thread, which makes none).
 
 #include <cstdint>
 #include <filesystem>

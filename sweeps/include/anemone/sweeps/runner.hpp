@@ -2,7 +2,8 @@
 // Running a sweep on one machine: prepare (import missing missions, synchronize every mission
 // once, make the folds and the trials, record them all as pending), then run the trials on
 // worker threads, each with its own database connection, until every trial has ended (trials
-// another process runs are waited for, and taken over if it dies).
+// another process runs are waited for, and taken over if it dies). Each thread runs its trials
+// through the trial executor (executor.hpp); one LeaseHeartbeat renews every thread's lease.
 //
 // Resume: a killed sweep continues where it stopped (store.hpp: leases of dead processes are
 // taken over at once, others after `lease_s`); finished trials never run again; a long trial
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "anemone/schema/database.hpp"
+#include "anemone/sweeps/executor.hpp"
 #include "anemone/sweeps/folds.hpp"
 #include "anemone/sweeps/spec.hpp"
 #include "anemone/sweeps/store.hpp"
@@ -41,16 +43,9 @@ struct PreparedSweep {
 PreparedSweep prepare_sweep(schema::Database& db, const SweepSpec& spec,
                             const std::function<void(const std::string&)>& log = {});
 
-struct Progress {
-  TrialCounts counts;
-  double elapsed_s = 0.0;
-  double trials_per_hour = 0.0;  // trials finished by this run per hour (0 until one is)
-  double eta_s = 0.0;            // NaN while unknown
-};
-
 struct RunOptions {
   int workers = 1;
-  double lease_s = 60.0;              // heartbeats come every few seconds
+  double lease_s = 60.0;  // heartbeats come every 5 s, or three times per lease when shorter
   double checkpoint_every_s = 120.0;  // a long trial's trainer state, saved this often
   // Called about twice a second on the calling thread, and once at the end.
   std::function<void(const Progress&)> progress;
