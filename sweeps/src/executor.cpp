@@ -13,11 +13,11 @@ namespace {
 namespace an = anemone::analysis;
 using Clock = std::chrono::steady_clock;
 
-double since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
-
 }  // namespace
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
 
 double eta_seconds(std::int64_t remaining, double trials_per_hour) {
   if (!(trials_per_hour > 0)) return std::nan("");
@@ -66,7 +66,7 @@ ExecutedTrial execute_trial(const TrialSpec& trial, const an::ModelFile* resume,
   ExecutedTrial executed;
   executed.outcome = run_trial(trial, inputs.spec, inputs.data, inputs.hashes, callbacks, resume,
                                &inputs.baselines, init);
-  executed.seconds = since(start);
+  executed.seconds = seconds_since(start);
   return executed;
 }
 

@@ -69,10 +69,6 @@ namespace an = anemone::analysis;
 namespace mpi = boost::mpi;
 using Clock = std::chrono::steady_clock;
 
-double since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
-
 enum Tag : int { kHello = 1, kSetup, kReport, kAssignment, kCheckpoint, kStop, kFatal };
 
 struct Hello {
@@ -248,7 +244,7 @@ class Channel {
     traffic_.bytes_received += static_cast<std::int64_t>(ia.size());
     T message;
     ia >> message;
-    receive_s_ += since(start);
+    receive_s_ += seconds_since(start);
     return message;
   }
 
@@ -491,7 +487,7 @@ class Root {
       }
       const auto idle = Clock::now();
       std::this_thread::sleep_for(std::chrono::microseconds(200));
-      idle_s_ += since(idle);
+      idle_s_ += seconds_since(idle);
     }
   }
 
@@ -520,7 +516,7 @@ class Root {
         }
         // The worker's next trials go out before this one's result is written.
         if (!w.leaving && !stopping()) refill(source);
-        if (sent) store_report(source, r, since(*sent));
+        if (sent) store_report(source, r, seconds_since(*sent));
         break;
       }
       case kCheckpoint: {
@@ -528,7 +524,7 @@ class Root {
         if (w.holds(c.key)) {
           const auto start = Clock::now();
           store_->save_checkpoint(c.key, worker_id(source), c.bytes);
-          store_s_ += since(start);
+          store_s_ += seconds_since(start);
         }
         break;
       }
@@ -572,7 +568,7 @@ class Root {
       ++finished_;
       ++finished_by_rank_[static_cast<std::size_t>(rank)];
     }
-    store_s_ += since(start);
+    store_s_ += seconds_since(start);
   }
 
   // ---- Dispatch ----
@@ -691,7 +687,8 @@ class Root {
     const auto now = Clock::now();
     if (!force && now - last_progress_ < std::chrono::milliseconds(500)) return;
     last_progress_ = now;
-    options_.progress(make_progress(store_->counts(sweep_->record.id), finished_, since(start_)));
+    options_.progress(
+        make_progress(store_->counts(sweep_->record.id), finished_, seconds_since(start_)));
   }
 
   const mpi::communicator& world_;
@@ -855,7 +852,7 @@ class RankWorker {
       std::this_thread::sleep_for(pause);
       pause = std::min(pause * 2, std::chrono::microseconds(2000));
     }
-    if (!stopped_ && !stop_requested()) waited_s_ += since(asked);
+    if (!stopped_ && !stop_requested()) waited_s_ += seconds_since(asked);
   }
 
   Report train(const Assignment& a, const TrialInputs& inputs) {

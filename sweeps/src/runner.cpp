@@ -16,10 +16,6 @@ namespace {
 namespace an = anemone::analysis;
 using Clock = std::chrono::steady_clock;
 
-double since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
-
 }  // namespace
 
 PreparedSweep prepare_sweep(schema::Database& db, const SweepSpec& spec,
@@ -150,7 +146,7 @@ TrialCounts run_sweep(const std::filesystem::path& db_path, const PreparedSweep&
   for (int i = 0; i < options.workers; ++i) workers.emplace_back(work, i);
   auto report = [&] {
     if (options.progress)
-      options.progress(make_progress(store.counts(id), finished_here.load(), since(start)));
+      options.progress(make_progress(store.counts(id), finished_here.load(), seconds_since(start)));
   };
   // The workers end when nothing is left to claim; until then, report progress.
   while (running_workers > 0) {

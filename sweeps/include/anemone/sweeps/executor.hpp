@@ -39,6 +39,9 @@ using LogFn = std::function<void(const std::string&)>;
 
 // ---- Progress ----
 
+// Seconds since `start` on the monotonic clock (run times, trial times, waits).
+double seconds_since(std::chrono::steady_clock::time_point start);
+
 struct Progress {
   TrialCounts counts;
   double elapsed_s = 0.0;
