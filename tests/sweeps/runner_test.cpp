@@ -226,7 +226,7 @@ TEST_CASE("a worker that lost its trial's lease cannot store its result over the
 
 namespace {
 
-constexpr double kLease = 0.6;  // seconds; the heartbeat then beats every 0.2 s
+constexpr double kLease = 1.0;  // seconds; the heartbeat then beats every 1/3 s
 
 // A planned sweep in which one trial is left to claim (the others set aside as failed), so that
 // a claim by another worker can only take that one.
