@@ -364,8 +364,114 @@ struct WorkerState {
   }
 };
 
+// Dispatch: rank 0's side of the trials the workers hold. Claims trials for a worker (under
+// rank 0's process, `thread` = the worker's rank), sends each with its checkpoint and what the
+// rank lacks of its data, start model and baselines, and keeps their leases on the heartbeat
+// until they come back.
+class Dispatcher {
+ public:
+  Dispatcher(Channel& channel, TrialStore& store, const PreparedSweep& sweep,
+             const std::map<std::string, const TrialSpec*>& by_key, LeaseHeartbeat& heartbeat,
+             BaselineCache& baselines, const RunOptions& options, WorkerId root, int ranks)
+      : channel_(channel),
+        store_(store),
+        sweep_(sweep),
+        by_key_(by_key),
+        heartbeat_(heartbeat),
+        baselines_(baselines),
+        options_(options),
+        root_(std::move(root)),
+        workers_(static_cast<std::size_t>(ranks)) {}
+
+  WorkerId worker_id(int rank) const {
+    WorkerId id = root_;  // rank 0's host and pid hold every lease
+    id.thread = rank;
+    return id;
+  }
+
+  WorkerState& worker(int rank) { return workers_[static_cast<std::size_t>(rank)]; }
+
+  bool any_busy() const {
+    return std::any_of(workers_.begin(), workers_.end(),
+                       [](const WorkerState& w) { return !w.trials.empty(); });
+  }
+
+  // Tops `rank` up to kTrialsPerWorker trials, or leaves it waiting when there are none now.
+  void refill(int rank) {
+    auto& w = worker(rank);
+    while (w.trials.size() < kTrialsPerWorker) {
+      if (!dispatch(rank)) {
+        w.waiting = true;
+        return;
+      }
+    }
+    w.waiting = false;
+  }
+
+  // `rank` has reported `key` (or gave it back): no longer held, its lease no longer renewed
+  // here. When it was sent, or nothing when `rank` did not hold it.
+  std::optional<Clock::time_point> take(int rank, const std::string& key) {
+    const auto sent = worker(rank).take(key);
+    if (sent) heartbeat_.drop(key);
+    return sent;
+  }
+
+  // Every trial `rank` holds back to pending (the rank failed outside a trial).
+  void release(int rank) {
+    auto& w = worker(rank);
+    for (const auto& h : w.trials) {
+      heartbeat_.drop(h.key);
+      store_.release(h.key, worker_id(rank));
+    }
+    w.trials.clear();
+  }
+
+ private:
+  // Sends `rank` the next trial; false when there is none to claim.
+  bool dispatch(int rank) {
+    auto& w = worker(rank);
+    auto claimed = store_.claim(sweep_.record.id, worker_id(rank), options_.lease_s);
+    if (!claimed) return false;
+    heartbeat_.hold(claimed->key, worker_id(rank));
+    const TrialSpec& trial = *by_key_.at(claimed->key);
+    Assignment a;
+    a.trial = trial_to_text(trial);
+    a.checkpoint = std::move(claimed->checkpoint);
+    // A damaged checkpoint is said here, where the log is, and not sent: the rank starts afresh.
+    if (!a.checkpoint.empty() && !resume_checkpoint(a.checkpoint, trial.key, options_.log))
+      a.checkpoint.clear();
+    for (const auto* list : {&trial.fold.train_missions, &trial.fold.test_missions}) {
+      for (const auto& m : *list) {
+        if (w.missions.insert(m).second) a.data[m] = sweep_.data.at(m);
+      }
+    }
+    if (!trial.init_trial.empty() && w.models.insert(trial.init_trial).second)
+      a.init_models[trial.init_trial] = sweep_.init_models.at(trial.init_trial);
+    const std::string fold = BaselineCache::key(trial.fold);
+    if (!w.baselines.contains(fold)) {
+      if (auto fitted = baselines_.find(fold)) {
+        a.baselines[fold] = std::move(*fitted);
+        w.baselines.insert(fold);
+      }
+    }
+    channel_.post(rank, kAssignment, a);
+    w.trials.push_back({trial.key, Clock::now()});
+    return true;
+  }
+
+  Channel& channel_;
+  TrialStore& store_;
+  const PreparedSweep& sweep_;
+  const std::map<std::string, const TrialSpec*>& by_key_;
+  LeaseHeartbeat& heartbeat_;
+  BaselineCache& baselines_;
+  const RunOptions& options_;
+  const WorkerId root_;
+  std::vector<WorkerState> workers_;
+};
+
 // Rank 0: the scheduler. Its seams: the start (run: the ranks checked, the sweep prepared and
-// announced), dispatch (refill, dispatch: trials out to the workers), collect (serve, handle,
+// announced), dispatch (the Dispatcher: trials out to the workers), collect (serve, handle,
 // store_report: their messages into the store), its own trials (train_here, through the trial
 // executor) and the end (stop_workers, end_all).
 class Root {
@@ -400,7 +506,8 @@ class Root {
     setup.hashes = sweep_->hashes;
     setup.checkpoint_every_s = options_.checkpoint_every_s;
     for (int i = 1; i < n; ++i) channel_.send(i, kSetup, setup);
-    workers_.resize(static_cast<std::size_t>(n));
+    dispatcher_.emplace(channel_, *store_, *sweep_, by_key_, *heartbeat_, baselines_, options_,
+                        self_, n);
     finished_by_rank_.assign(static_cast<std::size_t>(n), 0);
     start_ = Clock::now();
 
@@ -438,10 +545,7 @@ class Root {
     return out;
   }
 
-  bool any_busy() const {
-    return std::any_of(workers_.begin(), workers_.end(),
-                       [](const WorkerState& w) { return !w.trials.empty(); });
-  }
+  bool any_busy() const { return dispatcher_ && dispatcher_->any_busy(); }
 
   bool stopping() const {
     return cancelled() || !fatal_.empty() || (options_.stop && options_.stop->load());
@@ -449,11 +553,7 @@ class Root {
 
   bool cancelled() const { return heartbeat_ && heartbeat_->cancelled(); }
 
-  WorkerId worker_id(int rank) const {
-    WorkerId id = self_;  // rank 0's host and pid hold every lease
-    id.thread = rank;
-    return id;
-  }
+  WorkerId worker_id(int rank) const { return dispatcher_->worker_id(rank); }
 
   // Before the sweep exists: every worker gets its Setup with the reason and returns.
   void release_all(const std::string& reason, bool raise = true) {
@@ -474,8 +574,8 @@ class Root {
       if (Clock::now() - last_claim_attempt > std::chrono::seconds(1)) {
         last_claim_attempt = Clock::now();
         for (int r = 1; r < world_.size(); ++r) {
-          const auto& w = workers_[static_cast<std::size_t>(r)];
-          if (w.waiting && !w.leaving) refill(r);
+          const auto& w = dispatcher_->worker(r);
+          if (w.waiting && !w.leaving) dispatcher_->refill(r);
         }
         if (auto claimed = store_->claim(sweep_->record.id, worker_id(0), options_.lease_s)) {
           train_here(*claimed);
@@ -501,21 +601,20 @@ class Root {
   }
 
   void handle(int source, int tag) {
-    auto& w = workers_[static_cast<std::size_t>(source)];
+    auto& w = dispatcher_->worker(source);
     switch (tag) {
       case kReport: {
         Report r = channel_.receive<Report>(source, kReport);
         wait_s_ += r.waited_s;
         max_wait_s_ = std::max(max_wait_s_, r.waited_s);
-        const auto sent = r.key.empty() ? std::nullopt : w.take(r.key);
-        if (sent) heartbeat_->drop(r.key);
+        const auto sent = r.key.empty() ? std::nullopt : dispatcher_->take(source, r.key);
         w.leaving = w.leaving || r.leaving;
         for (const auto& [fold, json] : r.baselines) {
           baselines_.put(fold, json);
           w.baselines.insert(fold);
         }
         // The worker's next trials go out before this one's result is written.
-        if (!w.leaving && !stopping()) refill(source);
+        if (!w.leaving && !stopping()) dispatcher_->refill(source);
         if (sent) store_report(source, r, seconds_since(*sent));
         break;
       }
@@ -531,11 +630,7 @@ class Root {
       case kFatal: {
         const auto f = channel_.receive<Fatal>(source, kFatal);
         if (fatal_.empty()) fatal_ = "rank " + std::to_string(source) + ": " + f.message;
-        for (const auto& h : w.trials) {
-          heartbeat_->drop(h.key);
-          store_->release(h.key, worker_id(source));
-        }
-        w.trials.clear();
+        dispatcher_->release(source);
         w.leaving = true;
         w.waiting = true;
         break;
@@ -571,52 +666,6 @@ class Root {
     store_s_ += seconds_since(start);
   }
 
-  // ---- Dispatch ----
-
-  // Tops `rank` up to kTrialsPerWorker trials, or leaves it waiting when there are none now.
-  void refill(int rank) {
-    auto& w = workers_[static_cast<std::size_t>(rank)];
-    while (w.trials.size() < kTrialsPerWorker) {
-      if (!dispatch(rank)) {
-        w.waiting = true;
-        return;
-      }
-    }
-    w.waiting = false;
-  }
-
-  // Sends `rank` the next trial; false when there is none to claim.
-  bool dispatch(int rank) {
-    auto& w = workers_[static_cast<std::size_t>(rank)];
-    auto claimed = store_->claim(sweep_->record.id, worker_id(rank), options_.lease_s);
-    if (!claimed) return false;
-    heartbeat_->hold(claimed->key, worker_id(rank));
-    const TrialSpec& trial = *by_key_.at(claimed->key);
-    Assignment a;
-    a.trial = trial_to_text(trial);
-    a.checkpoint = std::move(claimed->checkpoint);
-    // A damaged checkpoint is said here, where the log is, and not sent: the rank starts afresh.
-    if (!a.checkpoint.empty() && !resume_checkpoint(a.checkpoint, trial.key, options_.log))
-      a.checkpoint.clear();
-    for (const auto* list : {&trial.fold.train_missions, &trial.fold.test_missions}) {
-      for (const auto& m : *list) {
-        if (w.missions.insert(m).second) a.data[m] = sweep_->data.at(m);
-      }
-    }
-    if (!trial.init_trial.empty() && w.models.insert(trial.init_trial).second)
-      a.init_models[trial.init_trial] = sweep_->init_models.at(trial.init_trial);
-    const std::string fold = BaselineCache::key(trial.fold);
-    if (!w.baselines.contains(fold)) {
-      if (auto fitted = baselines_.find(fold)) {
-        a.baselines[fold] = std::move(*fitted);
-        w.baselines.insert(fold);
-      }
-    }
-    channel_.post(rank, kAssignment, a);
-    w.trials.push_back({trial.key, Clock::now()});
-    return true;
-  }
-
   // ---- Rank 0's own trials ----
 
   // Trained here by the trial executor, the workers served between its epochs.
@@ -642,7 +691,7 @@ class Root {
   void stop_workers() {
     bool any = false;
     for (int r = 1; r < world_.size(); ++r) {
-      if (!workers_[static_cast<std::size_t>(r)].trials.empty()) {
+      if (!dispatcher_->worker(r).trials.empty()) {
         channel_.post(r, kStop, Empty{});
         any = true;
       }
@@ -663,7 +712,7 @@ class Root {
     Assignment end;
     end.end = true;
     for (int r = 1; r < world_.size(); ++r) {
-      auto& w = workers_[static_cast<std::size_t>(r)];
+      auto& w = dispatcher_->worker(r);
       if (w.ended) continue;
       // A worker may still be sending; what it sends now is dropped (its trial stays pending or
       // running and is resumed by the next run).
@@ -698,10 +747,10 @@ class Root {
   std::unique_ptr<PreparedSweep> sweep_;
   std::unique_ptr<TrialStore> store_;
   std::map<std::string, const TrialSpec*> by_key_;
-  std::vector<WorkerState> workers_;
   BaselineCache baselines_;
   std::optional<TrialInputs> inputs_;
   std::optional<LeaseHeartbeat> heartbeat_;  // after store_: stopped before the store goes
+  std::optional<Dispatcher> dispatcher_;     // after what it refers to
   Clock::time_point start_, last_progress_;
   std::string fatal_;
   std::int64_t finished_ = 0, finished_by_root_ = 0;
