@@ -85,9 +85,7 @@ SweepSpec retrain_spec(const SweepRecord& parent, const std::vector<TrialRecord>
        "\n";
   std::string train;
   for (const auto& [key, value] : p.fixed) {
-    const bool dataset =
-        key == "inputs" || key == "outputs" || key == "rate" || key == "clock" || key == "max-gap";
-    (dataset ? t : train) += key + " = " + toml_string(value) + "\n";
+    (is_dataset_option(key) ? t : train) += key + " = " + toml_string(value) + "\n";
   }
   if (!train.empty()) t += "\n[train]\n" + train;
   if (!p.grid.empty()) {

@@ -16,15 +16,6 @@ namespace {
 
 namespace an = anemone::analysis;
 
-// The dataset options of the train table: they belong in [data], once for the whole sweep
-// (every trial of a sweep shares its datasets).
-constexpr std::array<std::string_view, 5> kDatasetOptions = {"inputs", "outputs", "rate", "clock",
-                                                             "max-gap"};
-
-bool is_dataset_option(std::string_view name) {
-  return std::find(kDatasetOptions.begin(), kDatasetOptions.end(), name) != kDatasetOptions.end();
-}
-
 // The spec's reader: the shared checks (file, line and key in every message) and the values a
 // spec holds.
 class Reader : public logger::TomlChecker {
@@ -106,8 +97,9 @@ const toml::table& read_data(const Reader& r, const toml::table& root,
                              const std::filesystem::path& base_dir, SweepSpec& spec) {
   const auto* data = root.get_as<toml::table>("data");
   if (!data) r.fail(&root, "", "missing table [data] (missions, inputs, outputs, rate)");
-  r.known_keys(*data, "[data]",
-               {"missions", "import", "inputs", "outputs", "rate", "clock", "max-gap"});
+  std::vector<std::string_view> keys = {"missions", "import"};
+  keys.insert(keys.end(), kDatasetOptions.begin(), kDatasetOptions.end());
+  r.known_keys(*data, "[data]", keys);
   for (auto&& [key, value] : *data) {
     const std::string k(key.str());
     const std::string where = "[data] " + k;
@@ -451,6 +443,10 @@ std::string_view to_string(CvScheme scheme) {
       return "train_test";
   }
   return "?";
+}
+
+bool is_dataset_option(std::string_view name) {
+  return std::find(kDatasetOptions.begin(), kDatasetOptions.end(), name) != kDatasetOptions.end();
 }
 
 std::string horizon_text(double horizon_s) {

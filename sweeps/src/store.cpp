@@ -15,12 +15,6 @@
 namespace anemone::sweeps {
 namespace {
 
-std::int64_t now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
 std::span<const std::byte> bytes_of(const std::string& s) {
   return {reinterpret_cast<const std::byte*>(s.data()), s.size()};
 }
@@ -340,7 +334,7 @@ std::optional<ClaimedTrial> TrialStore::claim(const std::string& sweep_id, const
       "WHERE st.sweep_id = ? AND t.state IN ('pending', 'running') "
       "ORDER BY st.cost DESC, st.ordinal");
   s.bind(1, sweep_id);
-  const std::int64_t now = now_ns();
+  const std::int64_t now = unix_now_ns();
   std::optional<std::string> key;
   while (s.step()) {
     if (parse_trial_state(s.column_text(1)) == TrialState::Pending) {
@@ -378,7 +372,7 @@ std::optional<ClaimedTrial> TrialStore::claim(const std::string& sweep_id, const
 bool TrialStore::heartbeat(const std::string& key, const WorkerId& worker) {
   auto s = db_.prepare(
       "UPDATE trials SET heartbeat_ns = ? WHERE key = ? AND state = 'running' AND worker = ?");
-  s.bind(1, now_ns()).bind(2, key).bind(3, worker.text());
+  s.bind(1, unix_now_ns()).bind(2, key).bind(3, worker.text());
   s.run();
   return db_.changes() == 1;
 }
@@ -388,7 +382,7 @@ void TrialStore::save_checkpoint(const std::string& key, const WorkerId& worker,
   auto s = db_.prepare(
       "UPDATE trials SET checkpoint = ?, heartbeat_ns = ? WHERE key = ? AND state = 'running' "
       "AND worker = ?");
-  s.bind_blob(1, bytes_of(bytes)).bind(2, now_ns()).bind(3, key).bind(4, worker.text());
+  s.bind_blob(1, bytes_of(bytes)).bind(2, unix_now_ns()).bind(3, key).bind(4, worker.text());
   s.run();
 }
 

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <initializer_list>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 
@@ -36,6 +37,10 @@ class TomlChecker {
   // Rejects keys outside `known` (typos must not be ignored silently).
   void known_keys(const toml::table& table, const std::string& where,
                   std::initializer_list<std::string_view> known) const {
+    known_keys(table, where, std::span<const std::string_view>(known.begin(), known.size()));
+  }
+  void known_keys(const toml::table& table, const std::string& where,
+                  std::span<const std::string_view> known) const {
     for (auto&& [key, value] : table) {
       bool ok = false;
       for (auto k : known) ok = ok || key.str() == k;

@@ -9,10 +9,12 @@
 // type, an unknown option name, a grid over a dataset option, a key the command line does not
 // have. Paths in the spec are relative to the spec file; absolute paths are used as given.
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -93,5 +95,11 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& name,
 
 // A horizon in seconds as the project writes it: "2", "0.5", "inf".
 std::string horizon_text(double horizon_s);
+
+// The train options that set the dataset (every trial of a sweep shares its datasets): they
+// belong in [data], once for the whole sweep.
+inline constexpr std::array<std::string_view, 5> kDatasetOptions = {"inputs", "outputs", "rate",
+                                                                    "clock", "max-gap"};
+bool is_dataset_option(std::string_view name);
 
 }  // namespace anemone::sweeps
