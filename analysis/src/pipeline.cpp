@@ -544,7 +544,7 @@ TrainOptionValues with_recipe(const TrainOptionValues& given) {
     return out;
   }
   if (recipe->second != "deep") return given;
-  for (const char* replaced : {"hidden", "P", "Q", "input-layer", "output-activation", "no-bias"}) {
+  for (const char* replaced : kReplacedByLayers) {
     if (given.contains(replaced) && !given.contains("layers")) {
       throw Error(std::string("--recipe deep sets --layers, which cannot be combined with --") +
                   replaced + " (give --layers instead)");
@@ -579,8 +579,7 @@ TrainOptionValues resolve_train_options(const TrainOptionValues& options) {
     }
   }
   if (given.contains("layers")) {
-    for (const char* replaced :
-         {"hidden", "P", "Q", "input-layer", "output-activation", "no-bias"}) {
+    for (const char* replaced : kReplacedByLayers) {
       if (given.contains(replaced)) {
         throw Error(std::string("--layers gives every layer explicitly and cannot be combined "
                                 "with --") +

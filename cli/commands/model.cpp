@@ -911,7 +911,7 @@ void register_model_commands(CLI::App& app, Context& ctx) {
   train->callback([&ctx] {
     // A usage error (exit 2), as CLI11 reports its own conflicts.
     if (t.options.contains("layers")) {
-      for (const char* name : {"hidden", "P", "Q", "input-layer", "output-activation", "no-bias"}) {
+      for (const char* name : an::kReplacedByLayers) {
         if (t.options.contains(name)) {
           throw CLI::ValidationError(std::string("--layers gives every layer explicitly and "
                                                  "cannot be combined with --") +

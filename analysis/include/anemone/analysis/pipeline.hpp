@@ -124,6 +124,9 @@ constexpr Index kLongDataPatienceSteps = 2000;
 constexpr int kRecipeFolds = 3;
 constexpr const char* kRecipes[] = {"linear", "poles", "deep"};  // what auto chooses from
 constexpr Index kDeepRecipeMaxSteps = 10000;
+// The options --layers replaces (it gives every layer explicitly): given beside it, an error.
+constexpr const char* kReplacedByLayers[] = {"hidden", "P", "Q", "input-layer", "output-activation",
+                                             "no-bias"};
 constexpr const char* kRecipeKeys[] = {"P",
                                        "Q",
                                        "hidden",
