@@ -232,15 +232,18 @@ FittedWindow fit_input_disturbance(const InputDisturbanceFit& fit, const Eigen::
   best.run = fit.run(best.c);
   Eigen::VectorXd r = fit.residuals(best.run);
   double cost = fit.cost(r, best.c);
-  if (start.size() > 0 && start.squaredNorm() > 0.0) {
-    Eigen::MatrixXd run = fit.run(start);
-    const Eigen::VectorXd rs = fit.residuals(run);
-    if (const double cs = fit.cost(rs, start); cs < cost) {
-      best = {start, std::move(run)};
-      r = rs;
-      cost = cs;
-    }
-  }
+  // Keeps `c` as the best when it lowers the cost.
+  auto try_candidate = [&](const Eigen::VectorXd& c) {
+    Eigen::MatrixXd run = fit.run(c);
+    Eigen::VectorXd rc = fit.residuals(run);
+    const double cc = fit.cost(rc, c);
+    if (!(cc < cost)) return false;
+    best = {c, std::move(run)};
+    r = std::move(rc);
+    cost = cc;
+    return true;
+  };
+  if (start.size() > 0 && start.squaredNorm() > 0.0) try_candidate(start);
   const Eigen::Index n = start.size();
   for (int it = 0; it < kInputDisturbanceIterations; ++it) {
     Eigen::MatrixXd J(r.size(), n);
@@ -257,14 +260,7 @@ FittedWindow fit_input_disturbance(const InputDisturbanceFit& fit, const Eigen::
     for (int halving = 0; halving < 3 && !improved; ++halving, step /= 2.0) {
       const Eigen::VectorXd c = best.c + step;
       if (!c.allFinite()) break;
-      Eigen::MatrixXd run = fit.run(c);
-      const Eigen::VectorXd rc = fit.residuals(run);
-      if (const double cc = fit.cost(rc, c); cc < cost) {
-        best = {c, std::move(run)};
-        r = rc;
-        cost = cc;
-        improved = true;
-      }
+      improved = try_candidate(c);
     }
     if (!improved || step.norm() < 1e-6) break;
   }

@@ -2,6 +2,7 @@
 
 #include "anemone/analysis/train.hpp"
 
+#include <cstdint>
 #include <utility>
 
 #include "anemone/schema/error.hpp"
@@ -38,10 +39,10 @@ TrainResult train(const TrainRequest& request) {
     phase("choice");
   }
   if (!request.resume) {
-    apply_recipe(job, result.choice);
     // An ensemble's members share the first member's choice, each with its own seed.
-    if (request.choice && result.options.contains("seed"))
-      job.options.seed = make_train_job(result.options).options.seed;
+    const std::uint64_t seed = job.options.seed;
+    apply_recipe(job, result.choice);
+    if (request.choice) job.options.seed = seed;
   }
 
   const std::string baselines =

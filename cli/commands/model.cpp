@@ -434,9 +434,9 @@ void run_train(const Context& ctx, const TrainArgs& a) {
   request.callbacks.log = [&](const std::string& line) { ctx.log(line); };
   const an::EpochCallback stop = stop_on_signal(signals, stop_reason);
   request.callbacks.on_epoch = [&](const an::EpochReport& r, const an::TrainerState& state) {
-    if (!training) return stop(r, state);  // the choice: no model yet
+    const bool go_on = stop(r, state);
+    if (!training) return go_on;  // the choice: no model yet
     const an::ModelFile& model = *training;
-    if (stop_reason.empty()) stop_reason = signals.take();
     epoch_seconds = r.epoch == 1 ? r.seconds : 0.8 * epoch_seconds + 0.2 * r.seconds;
     auto now = std::chrono::steady_clock::now();
     if (now - last_checkpoint > std::chrono::duration<double>(a.checkpoint_every_s) ||
@@ -451,7 +451,7 @@ void run_train(const Context& ctx, const TrainArgs& a) {
                         : epoch_line(r, epoch_seconds) + "\n")
                 << std::flush;
     }
-    return stop_reason.empty();
+    return go_on;
   };
   an::TrainResult trained = an::train(request);
   refuse_interrupted_choice(trained, stop_reason);
